@@ -58,11 +58,7 @@ def fit_job(material: bpy.types.Material, model: str | Stack | None = None, sour
     options = {**default_options, **options}
 
     def work(report, should_stop):
-        def both(iteration: int, cost: float) -> None:
-            report(iteration, cost)
-            progress(iteration, cost)
-
-        return fitting_fit.fit(source, model, **options, progress=report if progress is None else both,
+        return fitting_fit.fit(source, model, **options, progress=jobs.reporting(report, progress),
                                should_stop=should_stop)
 
     return jobs.Job(work, material, "fit")
@@ -71,13 +67,7 @@ def fit_job(material: bpy.types.Material, model: str | Stack | None = None, sour
 def finish_fit(job: jobs.Job) -> fitting_fit.FitResult:
     """Write a returned fit to its material (stack, history record, status) and return it;
     the job's error re-raised (the material's stack and history unchanged) when it failed."""
-    material = job.material()
-    if job.error is not None:
-        if material is not None:
-            material.brdf_workbench.fit_status = f"Fit failed: {job.error}"
-        raise job.error
-    if material is None:
-        raise FitSetupError(f"material {job.material_name!r} is gone; the fit was dropped")
+    material = job.finished_material("fit_status", "Fit failed", FitSetupError)
     result: fitting_fit.FitResult = job.result
     sync.set_stack(material, result.stack, keep_history=True)
     props = material.brdf_workbench
@@ -88,12 +78,7 @@ def finish_fit(job: jobs.Job) -> fitting_fit.FitResult:
 
 
 def progress_text(job: jobs.Job) -> str:
-    if job.cancelled:
-        return "Stopping the fit; the best stack so far is kept…"
-    if not job.progress:
-        return "Fitting: preparing samples…"
-    iteration, cost = job.progress
-    return f"Fitting: iteration {iteration}, cost {cost:.6g} (Esc to stop)"
+    return job.iteration_text("Fitting", "Stopping the fit; the best stack so far is kept…")
 
 
 def done_text(result: fitting_fit.FitResult) -> str:

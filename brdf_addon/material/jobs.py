@@ -117,6 +117,41 @@ class Job:
     def material(self) -> bpy.types.Material | None:
         return bpy.data.materials.get(self.material_name)
 
+    def finished_material(self, status: str, failed: str, gone: type[Exception]) -> bpy.types.Material:
+        """The material of a job that has returned, for writing its result: where the work
+        raised, its property ``status`` says ``failed: error`` and the error is re-raised;
+        where the material has gone meanwhile, ``gone`` is raised. Nothing else is touched."""
+        material = self.material()
+        if self.error is not None:
+            if material is not None:
+                setattr(material.brdf_workbench, status, f"{failed}: {self.error}")
+            raise self.error
+        if material is None:
+            raise gone(f"material {self.material_name!r} is gone; the {self.kind} was dropped")
+        return material
+
+    def iteration_text(self, doing: str, stopping: str) -> str:
+        """The progress line of an iterative job whose progress is (iteration, cost)."""
+        if self.cancelled:
+            return stopping
+        if not self.progress:
+            return f"{doing}: preparing samples…"
+        iteration, cost = self.progress
+        return f"{doing}: iteration {iteration}, cost {cost:.6g} (Esc to stop)"
+
+
+def reporting(report: Callable[..., None], progress: Callable[..., None] | None) -> Callable[..., None]:
+    """A job's ``report`` hook, calling the caller's own ``progress`` too where one is given
+    (both in the job's thread)."""
+    if progress is None:
+        return report
+
+    def both(*values) -> None:
+        report(*values)
+        progress(*values)
+
+    return both
+
 
 def running(material: bpy.types.Material) -> Job | None:
     """The job running for ``material``, if any (one whose operator Blender ended, at a file

@@ -100,18 +100,6 @@ def stale(material: bpy.types.Material, record: NativeRecord) -> str:
     return "" if source is not None and source_key(source) == record.key else "the source changed since it was made"
 
 
-def _reporting(report, progress: Progress | None):
-    """The job's ``report``, and ``progress`` too where given (called in the job's thread)."""
-    if progress is None:
-        return report
-
-    def both(iteration: int, cost: float) -> None:
-        report(iteration, cost)
-        progress(iteration, cost)
-
-    return both
-
-
 def stack_job(material: bpy.types.Material, models: list[str] | None = None,
               progress: Progress | None = None) -> jobs.Job:
     """A job making the material's stack native (``models``: refit onto these native models
@@ -125,11 +113,11 @@ def stack_job(material: bpy.types.Material, models: list[str] | None = None,
     version, samples = running_version(), material.brdf_workbench.fit_samples or None
 
     def work(report, should_stop):
-        conversion = make_native(stack, version, models, samples=samples, progress=_reporting(report, progress),
+        conversion = make_native(stack, version, models, samples=samples, progress=jobs.reporting(report, progress),
                                  should_stop=should_stop)
         return NativeRecord(conversion.native, "stack", stack_key(stack), version, conversion.report())
 
-    return jobs.Job(work, material, "native")
+    return jobs.Job(work, material, "native material")
 
 
 def source_job(material: bpy.types.Material, model: str | None = None, source: Source | None = None,
@@ -151,7 +139,7 @@ def source_job(material: bpy.types.Material, model: str | None = None, source: S
     compared = _lobe_stacks(material, source.channels)
 
     def work(report, should_stop):
-        result = fit_native(source, model, version, **options, progress=_reporting(report, progress),
+        result = fit_native(source, model, version, **options, progress=jobs.reporting(report, progress),
                             should_stop=should_stop)
         everything = source.samples(None, options.get("seed", 0))
         rows = [{"model": label, "errors": metrics.all_errors_of(everything, stack.eval)} for label, stack in compared]
@@ -160,7 +148,7 @@ def source_job(material: bpy.types.Material, model: str | None = None, source: S
                "best_stack": best, "unexpressed": unexpressed(everything, result.stack)}
         return NativeRecord(result.stack, "source", source_key(source), version, doc)
 
-    return jobs.Job(work, material, "native")
+    return jobs.Job(work, material, "native material")
 
 
 def _lobe_stacks(material: bpy.types.Material, channels: int) -> list[tuple[str, Stack]]:
@@ -186,13 +174,7 @@ def _lobe_stacks(material: bpy.types.Material, channels: int) -> list[tuple[str,
 def finish(job: jobs.Job) -> NativeRecord:
     """Write a finished job's record to its material and return it; the job's error re-raised
     (the record and everything else unchanged) when it failed."""
-    material = job.material()
-    if job.error is not None:
-        if material is not None:
-            material.brdf_workbench.native_status = f"Native material failed: {job.error}"
-        raise job.error
-    if material is None:
-        raise NativeSetupError(f"material {job.material_name!r} is gone; the native material was dropped")
+    material = job.finished_material("native_status", "Native material failed", NativeSetupError)
     record: NativeRecord = job.result
     props = material.brdf_workbench
     props.native_json = record.to_json()
@@ -201,12 +183,7 @@ def finish(job: jobs.Job) -> NativeRecord:
 
 
 def progress_text(job: jobs.Job) -> str:
-    if job.cancelled:
-        return "Stopping; the best native material so far is kept…"
-    if not job.progress:
-        return "Native material: preparing samples…"
-    iteration, cost = job.progress
-    return f"Native material: iteration {iteration}, cost {cost:.6g} (Esc to stop)"
+    return job.iteration_text("Native material", "Stopping; the best native material so far is kept…")
 
 
 def done_text(record: NativeRecord) -> str:

@@ -165,7 +165,7 @@ class BRDFWB_PT_native(SubPanel, bpy.types.Panel):
         layout = self.layout
         job = jobs.running(material)
         row = layout.row(align=True)
-        if job is not None and job.kind == "native":
+        if job is not None and job.kind == "native material":
             draw_running(layout, job)
         else:
             row.operator("brdfwb.native_material", icon="MATERIAL")

@@ -255,6 +255,21 @@ def test_a_failing_modal_fit_reports_and_leaves_the_material_unchanged(wb):
     assert material_state(material) == before
 
 
+def test_a_failed_fit_says_why_on_the_material_and_a_fit_whose_material_went_is_dropped(wb):
+    fit = addon("material.fit")
+    material = _fitting_material(fit_model="lambert+nosuchlobe")
+    with pytest.raises(Exception, match="nosuchlobe"):
+        fit.finish_fit(fit.fit_job(material).run())
+    assert material.brdf_workbench.fit_status.startswith("Fit failed: ") and "nosuchlobe" in material.brdf_workbench.fit_status
+
+    gone = _fitting_material("Gone")
+    job = fit.fit_job(gone).run()
+    assert job.error is None and job.result is not None
+    bpy.data.materials.remove(gone)
+    with pytest.raises(addon("material.fit").FitSetupError, match="material 'Gone' is gone; the fit was dropped"):
+        fit.finish_fit(job)
+
+
 def test_a_modal_fit_that_blender_ends_stops_and_writes_nothing(wb):
     """Blender calls ``cancel`` when it ends a modal operator itself (a file is loaded)."""
     jobs = addon("material.jobs")
