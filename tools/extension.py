@@ -42,7 +42,7 @@ CONTENTS: tuple[tuple[str, tuple[str, ...]], ...] = (
     # catalogs and the panel's thumbnails, not the contact sheet (docs only).
     ("gallery", ("*.blend", "blender_assets.cats.txt", "thumbnails/*.png")),
     ("osl", ("*.osl", "*.h")),
-    ("glsl", ("*.glsl",)),
+    ("glsl", ("*.glsl", "*.json")),
 )
 
 

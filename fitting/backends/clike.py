@@ -171,9 +171,14 @@ def lobe_functions(dialect: Dialect, type_id: str, options: tuple[tuple[str, str
 def library(dialect: Dialect, preamble: str) -> str:
     """Every lobe variant's functions after ``preamble`` and the tables they read."""
     functions = [lobe_functions(dialect, type_id, options) for type_id, options in lobe_variants()]
-    names = sorted({name for type_id, options in lobe_variants() for name in _variant_tables(type_id, options)})
+    names = library_tables()
     parts = [preamble.rstrip("\n")] + ([table_definitions(dialect, names)] if names else []) + functions
     return "\n\n".join(parts) + "\n"
+
+
+def library_tables() -> list[str]:
+    """Names of the tables any lobe variant reads, sorted: those a library carries."""
+    return sorted({name for type_id, options in lobe_variants() for name in _variant_tables(type_id, options)})
 
 
 def _variant_tables(type_id: str, options: tuple[tuple[str, str], ...]) -> list[str]:

@@ -13,6 +13,7 @@ from . import glsl, osl
 FILES: dict[str, Callable[[], str]] = {
     "osl/brdf_lobes.h": osl.library,
     "glsl/brdf_lobes.glsl": glsl.library,
+    "glsl/brdf_lobes_buffers.json": glsl.buffers_json,
 }
 
 

@@ -1,18 +1,80 @@
 """GLSL 4.3 backend: the lobe library ``glsl/brdf_lobes.glsl`` and per-stack functions,
 generated from the lobe definitions. Plain functions over floats and vec3, so the library
-pastes into Blender's ``gpu`` shaders or any real-time engine."""
+pastes into Blender's ``gpu`` shaders or any real-time engine.
+
+Tables (a renderer's precomputed albedos, :data:`fitting.expr.TABLES`) of at most
+:data:`CONST_LIMIT` entries are constant arrays in the source; larger ones are read-only
+std430 storage buffers of float32 the host binds (:func:`storage_buffers`, the file
+``glsl/brdf_lobes_buffers.json``). The split is measured: on Mesa's llvmpipe (LLVM 15, two
+loaded cores, shader cache off) a compute shader reading a constant array at a run-time index
+compiled in 0.02 s for 256 entries, 0.18 s for 1,024, 0.78 s for 2,048, 2.5 to 4 s for 4,096,
+22 s for 8,192, 99 s for 16,384 and not in 120 s for 32,768 (the 5.3 Principled's table),
+while the same shader reading a storage buffer compiled in 0.006 to 0.03 s at any size; the
+whole library, every function called, compiled in 27 s with the 4,096-entry table constant
+and without the 5.3 Principled, 8 s with both tables buffers. Up to 1,024 entries (every
+32 x 32 table) a constant costs little and keeps the library self-contained; past that the
+compile time grows faster than the size. Not every table is a buffer: GL 4.3 guarantees only
+8 storage-buffer bindings (``GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS``) and 8 blocks in a compute
+or fragment shader, which the host's own buffers share.
+
+Buffer bindings count down from 7, the highest binding every GL 4.3 implementation has, in
+the order of the tables' names over every lobe variant (:func:`buffer_bindings`), so that a
+library and a per-stack function give a table the same one and a host numbering its own
+buffers from 0 meets them last. Each is a macro, ``BRDF_BINDING_<NAME>``, that a host may
+define before the library to move it.
+"""
 
 from __future__ import annotations
 
+from functools import cache
+
+import numpy as np
+
+from ..expr import TABLES
 from ..stack import Stack
 from . import clike
 
+#: Most entries a table may have and still be a constant array (see the module docstring).
+CONST_LIMIT = 1024
+#: The binding of the first storage-buffer table; later ones count down from it.
+TOP_BINDING = 7
 
-def _table(name: str, data) -> str:
+
+@cache
+def buffer_bindings() -> dict[str, int]:
+    """Table name -> storage-buffer binding, for every table past :data:`CONST_LIMIT` that a
+    lobe variant reads: :data:`TOP_BINDING`, then one less for each next name in sorted order."""
+    names = [name for name in clike.library_tables() if TABLES[name].size > CONST_LIMIT]
+    if len(names) > TOP_BINDING + 1:
+        raise ValueError(f"{len(names)} storage-buffer tables do not fit bindings 0 to {TOP_BINDING}")
+    return {name: TOP_BINDING - k for k, name in enumerate(names)}
+
+
+def binding_macro(name: str) -> str:
+    """The preprocessor macro holding table ``name``'s binding."""
+    return f"BRDF_BINDING_{name.upper()}"
+
+
+def storage_buffers() -> dict[int, tuple[str, np.ndarray]]:
+    """Binding -> (table name, its entries as float32, x fastest): what a host binds before it
+    runs a shader with the library or a per-stack function in it. The block is
+    ``texel_<name>_buffer``, its one member the array ``texel_<name>_data``."""
+    return {binding: (name, np.ascontiguousarray(TABLES[name].ravel(), np.float32))
+            for name, binding in buffer_bindings().items()}
+
+
+def _table(name: str, data: np.ndarray) -> str:
     axes = "ijk"[: data.ndim]
     args = ", ".join(f"float {a}" for a in axes)
-    return (f"const float texel_{name}_data[{data.size}] = float[{data.size}](\n        {clike.table_entries(data)});\n"
-            f"float texel_{name}({args}) {{\n"
+    if data.size <= CONST_LIMIT:
+        storage = (f"const float texel_{name}_data[{data.size}] = float[{data.size}](\n"
+                   f"        {clike.table_entries(data)});")
+    else:
+        macro = binding_macro(name)
+        storage = (f"#ifndef {macro}\n#define {macro} {buffer_bindings()[name]}\n#endif\n"
+                   f"layout(std430, binding = {macro}) readonly buffer texel_{name}_buffer {{\n"
+                   f"    float texel_{name}_data[{data.size}];\n}};")
+    return (f"{storage}\nfloat texel_{name}({args}) {{\n"
             f"    return texel_{name}_data[{clike.table_index(data, lambda a: f'int({a})')}];\n}}")
 
 
@@ -27,9 +89,34 @@ HEADER = """\
 """
 
 
+def _buffer_list() -> str:
+    """The header's list of the storage buffers a host binds."""
+    lines = ["// Storage buffers the host binds (std430 float32 arrays, entries x fastest; the entries are",
+             "// in glsl/brdf_lobes_buffers.json and fitting.backends.glsl.storage_buffers()). Define a",
+             "// binding's macro before this file to move it."]
+    for binding, (name, data) in storage_buffers().items():
+        shape = " x ".join(str(n) for n in TABLES[name].shape)
+        lines.append(f"//   binding {binding} ({binding_macro(name)}): texel_{name}_data, {data.size} floats ({shape})")
+    return "\n".join(lines) + "\n"
+
+
 def library() -> str:
     """The text of ``glsl/brdf_lobes.glsl``: every lobe variant's brdf_, sample_ and pdf_ functions."""
-    return clike.library(GLSL, HEADER)
+    return clike.library(GLSL, HEADER + _buffer_list())
+
+
+def buffers_json() -> str:
+    """The text of ``glsl/brdf_lobes_buffers.json``: each storage buffer's binding, macro, block,
+    array, shape (z, y, x) and entries, x fastest, each the shortest decimal that reads back
+    as its float32."""
+    blocks = []
+    for binding, (name, data) in storage_buffers().items():
+        numbers = [np.format_float_positional(v, unique=True, trim="-") for v in data]
+        rows = ",\n    ".join(", ".join(numbers[k:k + 16]) for k in range(0, len(numbers), 16))
+        blocks.append(f'{{"binding": {binding}, "macro": "{binding_macro(name)}", '
+                      f'"block": "texel_{name}_buffer", "array": "texel_{name}_data", '
+                      f'"shape": {list(TABLES[name].shape)}, "data": [\n    {rows}]}}')
+    return '{"buffers": [\n' + ",\n".join(blocks) + "\n]}\n"
 
 
 def stack_function(stack: Stack, name: str, binding: str = "constants") -> str:

@@ -456,9 +456,12 @@ def compute_source(functions: str, call: str, n_inputs: int, channels: int) -> s
     return COMPUTE_FRAME.format(functions=functions, call=body, stride=6 + n_inputs, channels=channels)
 
 
-def glsl_eval(functions: str, call: str, cases: Cases, inputs: Sequence[str], channels: int) -> np.ndarray:
+def glsl_eval(functions: str, call: str, cases: Cases, inputs: Sequence[str], channels: int,
+              buffers: Mapping[int, tuple[str, np.ndarray]]) -> np.ndarray:
     """:func:`compute_source` compiled and run over ``cases``, whose ``inputs`` are
-    ``input(0)``, ``input(1)``, ...; returns (n, channels) float32."""
+    ``input(0)``, ``input(1)``, ...; returns (n, channels) float32. ``buffers`` are the tables
+    ``functions`` read from storage buffers, bound as a host embedding them binds them:
+    ``fitting.backends.glsl.storage_buffers()``, binding -> (table name, float32 entries)."""
     ctx = gl_context()
     columns = [cases.wi, cases.wo] + [cases.inputs[name][:, None] for name in inputs]
     data = np.ascontiguousarray(np.hstack(columns), np.float32)
@@ -466,13 +469,17 @@ def glsl_eval(functions: str, call: str, cases: Cases, inputs: Sequence[str], ch
     with ctx:  # current again: EEVEE renders make their own context current in this process
         shader = ctx.compute_shader(compute_source(functions, call, len(inputs), channels))
         source, values = ctx.buffer(data.tobytes()), ctx.buffer(reserve=4 * n * channels)
+        tables = {binding: ctx.buffer(np.asarray(entries, np.float32).tobytes())
+                  for binding, (_, entries) in buffers.items()}
         try:
             source.bind_to_storage_buffer(0)
             values.bind_to_storage_buffer(1)
+            for binding, table in tables.items():
+                table.bind_to_storage_buffer(binding)
             shader["n_cases"] = n
             shader.run(group_x=math.ceil(n / 64))
             return np.frombuffer(values.read(), np.float32).reshape(n, channels).copy()
         finally:
-            source.release()
-            values.release()
+            for buffer in [source, values, *tables.values()]:
+                buffer.release()
             shader.release()

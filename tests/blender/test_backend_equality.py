@@ -400,7 +400,8 @@ def glsl(prepared) -> dict[str, np.ndarray]:
             args = "".join(f", input({j})" for j in range(len(subject.inputs)))
             functions = glsl_backend.stack_function(subject.stack, "case", "variables")
             call = f"brdf_stack_case(wi, wo{args}, f);"
-        out[name] = bpy_harness.glsl_eval(functions, call, p.cases, subject.inputs, subject.channels)
+        out[name] = bpy_harness.glsl_eval(functions, call, p.cases, subject.inputs, subject.channels,
+                                          glsl_backend.storage_buffers())
     return out
 
 

@@ -93,8 +93,58 @@ def test_glsl_library_compiles_and_runs_in_moderngl(repo_root: Path) -> None:
     wi /= np.linalg.norm(wi, axis=1, keepdims=True)
     cases = bpy_harness.Cases(wi.astype(np.float32), wi[:, [1, 0, 2]].astype(np.float32), {})
     library = (repo_root / "glsl" / "brdf_lobes.glsl").read_text()
-    values = bpy_harness.glsl_eval(library, f"f[0] = {calls};", cases, [], 1)
+    values = bpy_harness.glsl_eval(library, f"f[0] = {calls};", cases, [], 1, glsl.storage_buffers())
     assert np.all(np.isfinite(values))
+
+
+#: The Principled BSDF's dielectric albedo estimates (fitting/lobes/native/tables/<set>.json,
+#: measured from Blender), which the GLSL library reads from storage buffers: set -> shape.
+BUFFER_TABLES = {"gen_schlick_4_5": (16, 16, 16), "gen_schlick_5_3": (32, 32, 32)}
+
+
+def _measured(set_name: str) -> np.ndarray:
+    path = Path(__file__).resolve().parents[2] / "fitting" / "lobes" / "native" / "tables" / f"{set_name}.json"
+    return np.array(json.loads(path.read_text())["ggx_gen_schlick_ior_s"], np.float64)
+
+
+def test_glsl_buffer_file_holds_the_measured_tables(repo_root: Path) -> None:
+    """glsl/brdf_lobes_buffers.json: each buffer the library's header names, with the measured
+    entries in float32, x fastest."""
+    buffers = json.loads((repo_root / "glsl" / "brdf_lobes_buffers.json").read_text())["buffers"]
+    header = (repo_root / "glsl" / "brdf_lobes.glsl").read_text()
+    assert sorted(b["array"] for b in buffers) == [f"texel_{s}_ggx_gen_schlick_ior_s_data" for s in BUFFER_TABLES]
+    for b in buffers:
+        set_name = b["array"].removeprefix("texel_").removesuffix("_ggx_gen_schlick_ior_s_data")
+        assert tuple(b["shape"]) == BUFFER_TABLES[set_name]
+        data = np.array(b["data"], np.float32)
+        assert np.array_equal(data, _measured(set_name).astype(np.float32).ravel())
+        assert f"//   binding {b['binding']} ({b['macro']}): {b['array']}, {data.size} floats" in header
+        assert f"#define {b['macro']} {b['binding']}\n" in header
+
+
+def test_glsl_buffer_moves_with_its_macro(repo_root: Path) -> None:
+    """With each buffer's binding macro defined before the library, its texel function reads the
+    buffer bound there, and nothing bound at the default bindings (-1 everywhere) reaches it."""
+    from tests.blender import bpy_harness
+
+    library = (repo_root / "glsl" / "brdf_lobes.glsl").read_text()
+    buffers = json.loads((repo_root / "glsl" / "brdf_lobes_buffers.json").read_text())["buffers"]
+    rng = np.random.default_rng(5)
+    n = 64
+    index = {axis: rng.integers(0, 16, n).astype(np.float32) for axis in "ijk"}
+    cases = bpy_harness.Cases(np.zeros((n, 3), np.float32), np.zeros((n, 3), np.float32), index)
+    defines, calls, bound, expected = [], [], {}, []
+    for moved, b in zip((3, 2), buffers):
+        set_name = b["array"].removeprefix("texel_").removesuffix("_ggx_gen_schlick_ior_s_data")
+        table = _measured(set_name)
+        defines.append(f"#define {b['macro']} {moved}")
+        calls.append(f"{b['array'].removesuffix('_data')}(input(0), input(1), input(2))")
+        bound[moved] = (set_name, table.astype(np.float32).ravel())
+        bound[b["binding"]] = (set_name, np.full(table.size, -1.0, np.float32))
+        expected.append(table[index["k"].astype(int), index["j"].astype(int), index["i"].astype(int)])
+    call = " ".join(f"f[{c}] = {read};" for c, read in enumerate(calls))
+    values = bpy_harness.glsl_eval("\n".join([*defines, library]), call, cases, ["i", "j", "k"], len(calls), bound)
+    assert np.array_equal(values, np.float32(expected).T)
 
 
 # ---------------------------------------------------------------------------------------------
