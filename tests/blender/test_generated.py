@@ -122,6 +122,27 @@ def test_glsl_buffer_file_holds_the_measured_tables(repo_root: Path) -> None:
         assert f"#define {b['macro']} {b['binding']}\n" in header
 
 
+def test_glsl_stack_function_reads_the_librarys_buffers(repo_root: Path) -> None:
+    """A per-stack function of the 5.3 Principled BSDF, pasted after the library (the two
+    declare its table's buffer under one include guard), reads the buffer bound where the
+    library's list says, and gives numpy's values to float32."""
+    from tests.blender import bpy_harness
+
+    lobe = Lobe.make("blender_principled", [0.7, 0.5, 0.2], {"blender": "5_3", "distribution": "multi_ggx"},
+                     roughness=0.4, coat_weight=0.5, coat_roughness=0.2, ior=1.6)
+    stack = Stack.linear([lobe])
+    source = (repo_root / "glsl" / "brdf_lobes.glsl").read_text() + "\n" + glsl.stack_function(stack, "p")
+    assert "buffer texel_gen_schlick_5_3_ggx_gen_schlick_ior_s_buffer" in glsl.stack_function(stack, "p")
+    rng = np.random.default_rng(11)
+    wi, wo = rng.normal(size=(2, 256, 3))
+    wi[:, 2], wo[:, 2] = np.abs(wi[:, 2]), np.abs(wo[:, 2])
+    wi, wo = (v / np.linalg.norm(v, axis=1, keepdims=True) for v in (wi, wo))
+    cases = bpy_harness.Cases(wi.astype(np.float32), wo.astype(np.float32), {})
+    values = bpy_harness.glsl_eval(source, "brdf_stack_p(wi, wo, f);", cases, [], 3, glsl.storage_buffers())
+    want = stack.eval(cases.wi.astype(np.float64), cases.wo.astype(np.float64))
+    np.testing.assert_allclose(values, want, rtol=1e-4, atol=1e-6)
+
+
 def test_glsl_buffer_moves_with_its_macro(repo_root: Path) -> None:
     """With each buffer's binding macro defined before the library, its texel function reads the
     buffer bound there, and nothing bound at the default bindings (-1 everywhere) reaches it."""
