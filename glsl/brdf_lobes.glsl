@@ -4743,7 +4743,7 @@ float pdf_blender_sheen(vec3 wi, vec3 wo, float base_color, float roughness) {
 
 // Blender Principled BSDF (blender=4_5, distribution=multi_ggx): Cycles svm/closure.h (CLOSURE_BSDF_PRINCIPLED_ID), closure/bsdf_microfacet.h, closure/bsdf_util.h, closure/bsdf_sheen.h, closure/bsdf_oren_nayar.h; C. Kulla, A. Conty, Revisiting physically based shading at Imageworks, 2017; OpenPBR Surface 1.1.
 
-float brdf_blender_principled_4_5_multi_ggx(vec3 wi, vec3 wo, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
+float brdf_blender_principled_4_5_multi_ggx(vec3 wi, vec3 wo, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float specular_tint_max_all, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
     float t0 = min(max(min(max(min(max(sheen_roughness, 0.0), 1.0), 0.001), 1.0), 0.0), 1.0);
     float t1 = t0 * 31.0;
     float t2 = min(floor(t1), 31.0);
@@ -4941,7 +4941,7 @@ float brdf_blender_principled_4_5_multi_ggx(vec3 wi, vec3 wo, float base_color, 
     float t194 = (t189 * texel_gen_schlick_4_5_ggx_gen_schlick_ior_s(t187, t85, t193)) + (t188 * texel_gen_schlick_4_5_ggx_gen_schlick_ior_s(t190, t85, t193));
     float t195 = (t189 * texel_gen_schlick_4_5_ggx_gen_schlick_ior_s(t187, t94, t193)) + (t188 * texel_gen_schlick_4_5_ggx_gen_schlick_ior_s(t190, t94, t193));
     float t196 = ((1.0 - t185) * ((t87 * t191) + (t86 * t192))) + (t185 * ((t87 * t194) + (t86 * t195)));
-    float t197 = max(1.0 - ((max(t178, t179) > 0.0) ? t182 * (t179 + (t180 * t196)) : 0.0), 0.0);
+    float t197 = (max(t178, min(max(t152 * specular_tint_max_all, 0.0), 1.0)) > 0.0) ? t182 * (t179 + (t180 * t196)) : 0.0;
     float t198 = max(min(max(diffuse_roughness, 0.0), 1.0), 1e-05);
     float t199 = 1.0 / (3.141592653589793 + (t198 * 0.9041296601282299));
     float t200 = t198 * t199;
@@ -4968,23 +4968,23 @@ float brdf_blender_principled_4_5_multi_ggx(vec3 wi, vec3 wo, float base_color, 
     float t221 = (t217 * ((t220 - 0.6666666666666666) - (t217 * t216))) + ((0.6666666666666666 * (t217 / t216)) * (1.0 - ((t217 * t217) * t217)));
     float t222 = 1.0 - (t205 + (t200 * ((1e-06 > t5) ? 0.9041296601282299 - t5 : t221)));
     float t223 = (1e-05 > diffuse_roughness) ? t104 * 0.3183098861837907 : t104 * (t203 + ((t208 * max(t215, 0.0)) * max(t222, 0.0)));
-    float t224 = (t149 + (t155 ? t156 * t172 : 0.0)) + ((t156 * (t155 ? min(t197, 1.0) : 1.0)) * t223);
+    float t224 = (t149 + (t155 ? t156 * t172 : 0.0)) + ((t156 * (t155 ? min(max(1.0 - t197, 0.0), 1.0) : 1.0)) * t223);
     return ((wi.z > 0.0) && (wo.z > 0.0)) ? t224 : 0.0;
 }
 
-vec3 sample_blender_principled_4_5_multi_ggx(vec3 wi, float u1, float u2, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
+vec3 sample_blender_principled_4_5_multi_ggx(vec3 wi, float u1, float u2, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float specular_tint_max_all, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
     float t0 = sqrt(u1);
     float t1 = 6.283185307179586 * u2;
     return vec3(t0 * cos(t1), t0 * sin(t1), sqrt(max(1.0 - u1, 0.0)));
 }
 
-float pdf_blender_principled_4_5_multi_ggx(vec3 wi, vec3 wo, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
+float pdf_blender_principled_4_5_multi_ggx(vec3 wi, vec3 wo, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float specular_tint_max_all, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
     return max(wo.z, 0.0) * 0.3183098861837907;
 }
 
 // Blender Principled BSDF (blender=4_5, distribution=ggx): Cycles svm/closure.h (CLOSURE_BSDF_PRINCIPLED_ID), closure/bsdf_microfacet.h, closure/bsdf_util.h, closure/bsdf_sheen.h, closure/bsdf_oren_nayar.h; C. Kulla, A. Conty, Revisiting physically based shading at Imageworks, 2017; OpenPBR Surface 1.1.
 
-float brdf_blender_principled_4_5_ggx(vec3 wi, vec3 wo, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
+float brdf_blender_principled_4_5_ggx(vec3 wi, vec3 wo, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float specular_tint_max_all, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
     float t0 = min(max(min(max(min(max(sheen_roughness, 0.0), 1.0), 0.001), 1.0), 0.0), 1.0);
     float t1 = t0 * 31.0;
     float t2 = min(floor(t1), 31.0);
@@ -5160,7 +5160,7 @@ float brdf_blender_principled_4_5_ggx(vec3 wi, vec3 wo, float base_color, float 
     float t172 = (t167 * texel_gen_schlick_4_5_ggx_gen_schlick_ior_s(t165, t85, t171)) + (t166 * texel_gen_schlick_4_5_ggx_gen_schlick_ior_s(t168, t85, t171));
     float t173 = (t167 * texel_gen_schlick_4_5_ggx_gen_schlick_ior_s(t165, t94, t171)) + (t166 * texel_gen_schlick_4_5_ggx_gen_schlick_ior_s(t168, t94, t171));
     float t174 = ((1.0 - t163) * ((t87 * t169) + (t86 * t170))) + (t163 * ((t87 * t172) + (t86 * t173)));
-    float t175 = max(1.0 - ((max(t159, t160) > 0.0) ? t160 + ((1.0 - t160) * t174) : 0.0), 0.0);
+    float t175 = (max(t159, min(max(t138 * specular_tint_max_all, 0.0), 1.0)) > 0.0) ? t160 + ((1.0 - t160) * t174) : 0.0;
     float t176 = max(min(max(diffuse_roughness, 0.0), 1.0), 1e-05);
     float t177 = 1.0 / (3.141592653589793 + (t176 * 0.9041296601282299));
     float t178 = t176 * t177;
@@ -5187,23 +5187,23 @@ float brdf_blender_principled_4_5_ggx(vec3 wi, vec3 wo, float base_color, float 
     float t199 = (t195 * ((t198 - 0.6666666666666666) - (t195 * t194))) + ((0.6666666666666666 * (t195 / t194)) * (1.0 - ((t195 * t195) * t195)));
     float t200 = 1.0 - (t183 + (t178 * ((1e-06 > t5) ? 0.9041296601282299 - t5 : t199)));
     float t201 = (1e-05 > diffuse_roughness) ? t104 * 0.3183098861837907 : t104 * (t181 + ((t186 * max(t193, 0.0)) * max(t200, 0.0)));
-    float t202 = (t135 + (t141 ? t142 * ((t143 + ((1.0 - t143) * t153)) * t134) : 0.0)) + ((t142 * (t141 ? min(t175, 1.0) : 1.0)) * t201);
+    float t202 = (t135 + (t141 ? t142 * ((t143 + ((1.0 - t143) * t153)) * t134) : 0.0)) + ((t142 * (t141 ? min(max(1.0 - t175, 0.0), 1.0) : 1.0)) * t201);
     return ((wi.z > 0.0) && (wo.z > 0.0)) ? t202 : 0.0;
 }
 
-vec3 sample_blender_principled_4_5_ggx(vec3 wi, float u1, float u2, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
+vec3 sample_blender_principled_4_5_ggx(vec3 wi, float u1, float u2, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float specular_tint_max_all, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
     float t0 = sqrt(u1);
     float t1 = 6.283185307179586 * u2;
     return vec3(t0 * cos(t1), t0 * sin(t1), sqrt(max(1.0 - u1, 0.0)));
 }
 
-float pdf_blender_principled_4_5_ggx(vec3 wi, vec3 wo, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
+float pdf_blender_principled_4_5_ggx(vec3 wi, vec3 wo, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float specular_tint_max_all, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
     return max(wo.z, 0.0) * 0.3183098861837907;
 }
 
 // Blender Principled BSDF (blender=5_3, distribution=multi_ggx): Cycles svm/closure.h (CLOSURE_BSDF_PRINCIPLED_ID), closure/bsdf_microfacet.h, closure/bsdf_util.h, closure/bsdf_sheen.h, closure/bsdf_oren_nayar.h; C. Kulla, A. Conty, Revisiting physically based shading at Imageworks, 2017; OpenPBR Surface 1.1.
 
-float brdf_blender_principled_5_3_multi_ggx(vec3 wi, vec3 wo, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
+float brdf_blender_principled_5_3_multi_ggx(vec3 wi, vec3 wo, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float specular_tint_max_all, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
     float t0 = min(max(min(max(min(max(sheen_roughness, 0.0), 1.0), 0.001), 1.0), 0.0), 1.0);
     float t1 = t0 * 31.0;
     float t2 = min(floor(t1), 31.0);
@@ -5408,19 +5408,19 @@ float brdf_blender_principled_5_3_multi_ggx(vec3 wi, vec3 wo, float base_color, 
     return ((wi.z > 0.0) && (wo.z > 0.0)) ? t200 : 0.0;
 }
 
-vec3 sample_blender_principled_5_3_multi_ggx(vec3 wi, float u1, float u2, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
+vec3 sample_blender_principled_5_3_multi_ggx(vec3 wi, float u1, float u2, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float specular_tint_max_all, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
     float t0 = sqrt(u1);
     float t1 = 6.283185307179586 * u2;
     return vec3(t0 * cos(t1), t0 * sin(t1), sqrt(max(1.0 - u1, 0.0)));
 }
 
-float pdf_blender_principled_5_3_multi_ggx(vec3 wi, vec3 wo, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
+float pdf_blender_principled_5_3_multi_ggx(vec3 wi, vec3 wo, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float specular_tint_max_all, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
     return max(wo.z, 0.0) * 0.3183098861837907;
 }
 
 // Blender Principled BSDF (blender=5_3, distribution=ggx): Cycles svm/closure.h (CLOSURE_BSDF_PRINCIPLED_ID), closure/bsdf_microfacet.h, closure/bsdf_util.h, closure/bsdf_sheen.h, closure/bsdf_oren_nayar.h; C. Kulla, A. Conty, Revisiting physically based shading at Imageworks, 2017; OpenPBR Surface 1.1.
 
-float brdf_blender_principled_5_3_ggx(vec3 wi, vec3 wo, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
+float brdf_blender_principled_5_3_ggx(vec3 wi, vec3 wo, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float specular_tint_max_all, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
     float t0 = min(max(min(max(min(max(sheen_roughness, 0.0), 1.0), 0.001), 1.0), 0.0), 1.0);
     float t1 = t0 * 31.0;
     float t2 = min(floor(t1), 31.0);
@@ -5611,12 +5611,12 @@ float brdf_blender_principled_5_3_ggx(vec3 wi, vec3 wo, float base_color, float 
     return ((wi.z > 0.0) && (wo.z > 0.0)) ? (t127 + t144) + (t160 * t186) : 0.0;
 }
 
-vec3 sample_blender_principled_5_3_ggx(vec3 wi, float u1, float u2, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
+vec3 sample_blender_principled_5_3_ggx(vec3 wi, float u1, float u2, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float specular_tint_max_all, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
     float t0 = sqrt(u1);
     float t1 = 6.283185307179586 * u2;
     return vec3(t0 * cos(t1), t0 * sin(t1), sqrt(max(1.0 - u1, 0.0)));
 }
 
-float pdf_blender_principled_5_3_ggx(vec3 wi, vec3 wo, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
+float pdf_blender_principled_5_3_ggx(vec3 wi, vec3 wo, float base_color, float metallic, float roughness, float ior, float ior_level, float specular_tint, float specular_tint_max, float specular_tint_max_all, float anisotropic, float anisotropic_rotation, float coat_weight, float coat_roughness, float coat_ior, float coat_tint, float sheen_weight, float sheen_roughness, float sheen_tint, float sheen_tint_max, float diffuse_roughness) {
     return max(wo.z, 0.0) * 0.3183098861837907;
 }

@@ -259,6 +259,7 @@ EXTREMES = {
     "sheen_tint": (0.0, 1.0),
     "diffuse_roughness": (0.0, 1.0),
     "specular_tint_max": (1.0,),
+    "specular_tint_max_all": (1.0,),
     "sheen_tint_max": (1.0,),
 }
 #: Where a parameter's range is wider than the sockets' useful one, the uniform draws' range.

@@ -49,9 +49,9 @@ LAYERS = {"coat": ("coat_weight", "coat_roughness"), "sheen": ("sheen_weight", "
 #: Principled's IOR (its IOR Level scales the same F0), its tints (their largest channels enter
 #: every channel, beyond what a per-channel fit can tie) and its layers off.
 HELD: dict[str, dict[str, float]] = {
-    "blender_principled": {"ior": 1.5, "specular_tint": 1.0, "specular_tint_max": 1.0, "coat_tint": 1.0,
-                           "coat_ior": 1.5, "sheen_tint": 1.0, "sheen_tint_max": 1.0, "coat_weight": 0.0,
-                           "coat_roughness": 0.03, "sheen_weight": 0.0, "sheen_roughness": 0.5},
+    "blender_principled": {"ior": 1.5, "specular_tint": 1.0, "specular_tint_max": 1.0, "specular_tint_max_all": 1.0,
+                           "coat_tint": 1.0, "coat_ior": 1.5, "sheen_tint": 1.0, "sheen_tint_max": 1.0,
+                           "coat_weight": 0.0, "coat_roughness": 0.03, "sheen_weight": 0.0, "sheen_roughness": 0.5},
 }
 #: Where a native model's fit starts, for values whose closure switches a layer or branch off
 #: at the default (a Principled with Metallic 0 has no metallic layer to move, a Diffuse

@@ -87,3 +87,51 @@ def test_native_lobe_is_the_node(setup: str, measured) -> None:
     assert row["max_rel"] <= 0.01, row
     assert row["unresolved_share"] <= 0.15, row
     assert row["max_ratio"] <= 2.0, row
+
+
+def _principled_setups() -> list[str]:
+    import bpy
+
+    return [setup_name(*s) for s in setups(bpy.app.version) if s[0] == "blender_principled"]
+
+
+@pytest.mark.parametrize("setup", _principled_setups())
+def test_principled_keeps_the_specular_estimate_of_a_coat_blacked_channel(setup: str, workbench, tmp_path) -> None:
+    """A Coat Weight of 1 with Coat Tint (0, 1, 1) blacks out red, the only channel with
+    Specular Tint, at an IOR of 4.5 to 8, whose dielectric Fresnel dips below its F0 at views
+    up to 65 to 83 degrees: there 4.5 and 5.0 still see red's F0 at the view, keep the specular
+    layer's estimate and darken green and blue below it (5.3 always keeps it). 2,000 of the
+    harness's pairs, the other sockets drawn as it draws them but Metallic 0 and Specular IOR
+    Level 0.5; asserted as the random set-ups are, and the case is met: with the estimate
+    dropped the lobe would be more than 1 % off in green or blue on over 50 pixels (85 with
+    ``multi_ggx`` in 5.0.1)."""
+    import bpy
+
+    bpy_harness.reset_blender()
+    h = harness()
+    principled = bpy_harness.extension_module("fitting.lobes.native.principled")
+    option = bpy_harness.extension_module("fitting.lobes.native.versions").OPTION
+    (variant,) = [v for v in h.variants(bpy.app.version) if v.name == setup]
+    rng = np.random.default_rng(21)
+    n = 2_000
+    wi, wo, params = h.draw_cases(variant, n, rng)
+    params["metallic"] = np.zeros(n, np.float32)
+    params["ior_level"] = np.full(n, 0.5, np.float32)
+    params["ior"] = rng.uniform(4.5, 8.0, n).astype(np.float32)
+    params["specular_tint"] = np.zeros((n, 3), np.float32)
+    params["specular_tint"][:, 0] = rng.uniform(0.3, 1.0, n)
+    params["coat_weight"] = np.ones(n, np.float32)
+    params["coat_tint"] = np.tile(np.float32([0.0, 1.0, 1.0]), (n, 1))
+    params.update({name: np.asarray(v, np.float32) for name, v in principled.channel_maxima(
+        params["specular_tint"], params["sheen_tint"], params["coat_weight"], params["coat_tint"],
+        variant.options[option]).items()})
+    (m,) = h.measure(bpy.context.scene, ["CYCLES"], [(variant, wi, wo, params)], tmp_path)["CYCLES"]
+    row = h.agreement(m, h.reference(m))
+    assert row["max_rel"] <= 0.01, row
+    assert row["unresolved_share"] <= 0.15, row
+    assert row["max_ratio"] <= 2.0, row
+    if variant.options[option] != "5_3":
+        dropped = h.Measured(m.variant, m.wi, m.wo, {**m.params, "specular_tint_max_all": m.params["specular_tint_max"]},
+                             m.f)
+        off = np.abs(h.reference(dropped) - m.f)[:, 1:] > 0.01 * np.maximum(m.f[:, 1:], h.TINY_F)
+        assert np.any(off, axis=-1).sum() > 50, off.sum()

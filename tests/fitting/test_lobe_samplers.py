@@ -62,8 +62,8 @@ PARAM_SETS = [
                                                                   "anisotropy": 0.0, "rotation": 0.0}),
     ("blender_sheen", {}, {"base_color": 0.8, "roughness": 0.4}),
     ("blender_principled", {}, {"base_color": 0.8, "metallic": 0.3, "roughness": 0.4, "ior": 1.5, "ior_level": 0.5,
-                                "specular_tint": 1.0, "specular_tint_max": 1.0, "anisotropic": 0.3,
-                                "anisotropic_rotation": 0.1, "coat_weight": 0.5, "coat_roughness": 0.1,
+                                "specular_tint": 1.0, "specular_tint_max": 1.0, "specular_tint_max_all": 1.0,
+                                "anisotropic": 0.3, "anisotropic_rotation": 0.1, "coat_weight": 0.5, "coat_roughness": 0.1,
                                 "coat_ior": 1.5, "coat_tint": 0.8, "sheen_weight": 0.5, "sheen_roughness": 0.5,
                                 "sheen_tint": 1.0, "sheen_tint_max": 1.0, "diffuse_roughness": 0.5}),
 ]

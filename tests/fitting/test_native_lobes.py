@@ -379,6 +379,7 @@ def test_channel_maxima_leave_out_channels_a_full_coat_blacks_out():
     out = channel_maxima(np.array([[0.2, 0.9, 0.5]]), np.array([[0.3, 0.1, 0.7]]), np.array([1.0]),
                          np.array([[1.0, 0.0, 0.5]]))
     assert out["specular_tint_max"][0] == 0.5 and out["sheen_tint_max"][0] == 0.7
+    assert out["specular_tint_max_all"][0] == 0.9  # 4.5's test for a Fresnel of 0 sees every channel
     out = channel_maxima(np.array([[0.2, 0.9, 0.5]]), np.array([[0.3, 0.1, 0.7]]), np.array([0.5]),
                          np.array([[1.0, 0.0, 0.5]]))
     assert out["specular_tint_max"][0] == 0.9

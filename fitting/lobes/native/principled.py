@@ -36,10 +36,13 @@ Metallic BSDFs do. The layering reads the view alone: not reciprocal.
 **Channels.** The layering takes the largest channel of the sheen's and the specular layer's
 estimates (4.5: over the channels with weight left: a Coat Weight of 1 and a Coat Tint channel
 of 0 black one out; 5.3: over all); both grow with their tint, so the largest is the one of the
-largest such tint channel. The lobe of channel c therefore takes that channel's Base Color,
-Specular Tint, Coat Tint and Sheen Tint and, as ``specular_tint_max`` and ``sheen_tint_max``,
-those largest tint channels (:func:`channel_maxima`; the three lobes of a Fixed stack share
-them). No other channel enters.
+largest such tint channel. 4.5 skips the specular estimate where the layer's Fresnel at the view
+is 0 in every channel, a blacked-out one included: towards Brewster's angle of a high IOR that
+leaves F0 times the largest Specular Tint channel of all. The lobe of channel c therefore takes
+that channel's Base Color, Specular Tint, Coat Tint and Sheen Tint and, as
+``specular_tint_max``, ``specular_tint_max_all`` and ``sheen_tint_max``, those largest tint
+channels (:func:`channel_maxima`; the three lobes of a Fixed stack share them). No other
+channel enters.
 """
 
 from __future__ import annotations
@@ -86,6 +89,8 @@ PARAMS = (
     Param("ior_level", 0.5, 0.0, 1.0, "the Specular IOR Level socket: F0 times twice it"),
     Param("specular_tint", 1.0, 0.0, 1.0, "this channel of the Specular Tint socket"),
     Param("specular_tint_max", 1.0, 0.0, 1.0, "the largest channel of the Specular Tint socket"),
+    Param("specular_tint_max_all", 1.0, 0.0, 1.0,
+          "the largest channel of the Specular Tint socket, channels a full coat blacks out included"),
     Param("anisotropic", 0.0, 0.0, 1.0, "the Anisotropic socket"),
     Param("anisotropic_rotation", 0.0, 0.0, 1.0, "the Anisotropic Rotation socket, in turns"),
     Param("coat_weight", 0.0, 0.0, 1.0, "the Coat Weight socket"),
@@ -99,22 +104,24 @@ PARAMS = (
     Param("diffuse_roughness", 0.0, 0.0, 1.0, "the Diffuse Roughness socket (Oren-Nayar sigma)"),
 )
 #: Parameters that are not sockets but follow from them (:func:`channel_maxima`).
-CHANNEL_MAXIMA = ("specular_tint_max", "sheen_tint_max")
+CHANNEL_MAXIMA = ("specular_tint_max", "specular_tint_max_all", "sheen_tint_max")
 
 
 def channel_maxima(specular_tint, sheen_tint, coat_weight, coat_tint, form: str = "4_5") -> dict:
-    """``specular_tint_max`` and ``sheen_tint_max`` from the RGB sockets (arrays (..., 3), the
-    weights (...,)) for the lobe's ``blender`` form: the largest tint channel; in 4.5 and 5.0
-    for the specular layer among the channels the coat leaves some weight (a Coat Weight of 1
-    with a Coat Tint channel of 0 blacks that channel out, and ``closure_layering_weight``'s
-    safe division leaves it out of the maximum), in 5.3 among all (``closure_layer_albedo``
-    takes the maximum of the estimate before it meets the weight)."""
+    """The :data:`CHANNEL_MAXIMA` from the RGB sockets (arrays (..., 3), the weights (...,)) for
+    the lobe's ``blender`` form: the largest tint channel; ``specular_tint_max`` in 4.5 and 5.0
+    among the channels the coat leaves some weight (a Coat Weight of 1 with a Coat Tint channel
+    of 0 blacks that channel out, and ``closure_layering_weight``'s safe division leaves it out
+    of the maximum), in 5.3 among all (``closure_layer_albedo`` takes the maximum of the
+    estimate before it meets the weight); ``specular_tint_max_all`` among all (4.5's
+    ``is_zero`` of the Fresnel at the view, before the weight)."""
     import numpy as np
 
     coat_weight = np.asarray(coat_weight)[..., None]
     kept = ~((coat_weight >= 1.0) & (np.asarray(coat_tint) <= 0.0)) | (form == "5_3")
     specular = np.max(np.where(kept, specular_tint, 0.0), axis=-1)
-    return {"specular_tint_max": specular, "sheen_tint_max": np.max(sheen_tint, axis=-1)}
+    return {"specular_tint_max": specular, "specular_tint_max_all": np.max(specular_tint, axis=-1),
+            "sheen_tint_max": np.max(sheen_tint, axis=-1)}
 
 
 def fresnel_dielectric(cos_i, eta):
@@ -225,10 +232,11 @@ def brdf(wi, wo, p, opt):
         spec_share = spec_darkening * max_estimate
     else:
         # The estimate starts from the Fresnel at the view's cosine and gives 0 where that is 0
-        # in every channel: with no F0 left (Specular Tint black), where the real dielectric's
-        # Fresnel dips below its F0 (towards Brewster's angle, for high IORs).
+        # in every channel, blacked-out ones included: with no F0 left (Specular Tint black)
+        # where the real dielectric's Fresnel dips below its F0 (towards Brewster's angle, for
+        # high IORs).
         remap_view = saturate((fresnel_dielectric(mu, eta) - f0_real) / m.max(1.0 - f0_real, m.TINY))
-        reflects = m.gt(m.max(remap_view, saturate(f0 * p["specular_tint_max"])), 0.0)
+        reflects = m.gt(m.max(remap_view, saturate(f0 * p["specular_tint_max_all"])), 0.0)
         spec_share = m.select(reflects, max_darkening * max_estimate, 0.0)
     total = total + m.select(spec_on, w * spec_f, 0.0)
     w = w * m.select(spec_on, saturate(1.0 - spec_share), 1.0)
