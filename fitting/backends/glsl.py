@@ -1,6 +1,8 @@
 """GLSL 4.3 backend: the lobe library ``glsl/brdf_lobes.glsl`` and per-stack functions,
 generated from the lobe definitions. Plain functions over floats and vec3, so the library
-pastes into Blender's ``gpu`` shaders or any real-time engine.
+pastes into Blender's ``gpu`` shaders or any real-time engine; those reading a storage buffer
+(below) want a host that declares nothing of its own there and binds it, which Blender's
+``gpu`` module (no storage buffers before 5.3, its own declarations in 5.3) is not.
 
 Tables (a renderer's precomputed albedos, :data:`fitting.expr.TABLES`) of at most
 :data:`CONST_LIMIT` entries are constant arrays in the source; larger ones are read-only
