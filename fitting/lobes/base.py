@@ -57,6 +57,9 @@ class LobeType:
     #: Parameters that set a peak's width on a linear scale (Blender's Roughness sockets): the
     #: fitter's start screens them like the parameters it optimises in log space.
     widths: tuple[str, ...] = ()
+    #: Parameters that only choose between branches (f does not vary with them within one: their
+    #: derivative is 0 wherever it exists), such as the Principled's test for a Fresnel of 0.
+    switches: tuple[str, ...] = ()
     #: Whether the lobe is isotropic (invariant under rotation about the normal) for params.
     isotropic_when: Callable[[Mapping[str, float]], bool] = lambda params: True
     reciprocal: bool = True

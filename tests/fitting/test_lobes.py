@@ -123,6 +123,11 @@ def test_gradient_matches_central_differences(case):
             f"{np.argmax(np.where(keep, err / (np.abs(fd) + 1e-300), 0))}: "
             f"grad {grads[name][bad][:3]} vs fd {fd[bad][:3]}"
         )
+        if name in lt.switches:
+            # Inside a branch (the draws stay 2 % of the range from its ends) f does not move
+            # but for the evaluation's last bits (the floor of ``ok``).
+            assert np.all(grads[name] == 0.0) and np.all(np.abs(fd) <= 1e-10 * scale / h), f"d f / d {name} is not 0"
+            continue
         # The check is not empty: enough points have a derivative above the floor.
         # (1e-7: d ln f / d ln q > 0.01, which an F82 edge tint, felt only near grazing, passes.)
         assert np.mean(np.abs(fd) > 1e-7 * scale / h) > 0.2

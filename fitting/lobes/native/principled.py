@@ -262,6 +262,7 @@ LOBE = LobeType(
     albedo_bound=None,
     options={"distribution": ("multi_ggx", "ggx"), versions.OPTION: ("4_5", "5_3")},
     widths=("roughness", "coat_roughness", "sheen_roughness"),
+    switches=("specular_tint_max_all",),
     isotropic_when=lambda q: q["anisotropic"] == 0.0,
     reciprocal=False,
 )
