@@ -25,7 +25,7 @@ import numpy as np
 from ...fitting import expr, lobes
 from ...fitting.evaluate import Directions, lobe_sample, lobe_value
 from ...fitting.lobes.native import ALPHAS, NODES, setup_name, setups, versions
-from ...fitting.lobes.native.cycles import f82, f82_b_from_tint, saturate
+from ...fitting.lobes.native.cycles import f82, f82_b_from_tint, metallic_alphas, saturate
 from ...fitting.lobes.native.principled import CHANNEL_MAXIMA, channel_maxima
 from ...fitting.lobes.native.sheen import albedo as sheen_albedo
 from ...fitting.numpy_eval import Program
@@ -74,7 +74,7 @@ def closure_material(variant: Variant) -> bpy.types.Material:
     node = tree.nodes.new(spec.node)
     for prop, value in spec.properties(variant.options).items():
         setattr(node, prop, value)
-    for param, socket_name in spec.sockets.items():
+    for param, socket_name in spec.sockets_for(variant.options).items():
         socket = _socket(node, socket_name)
         channels = 3 if socket.type in ("RGBA", "VECTOR") else 1
         tree.links.new(_attribute(tree, attribute_name(param, channels), socket.type), socket)
@@ -363,7 +363,8 @@ def cycles_rounding(measured: Measured, ref: np.ndarray) -> np.ndarray:
       (q / max(q - COS2_ERROR, alpha^2 c^2))^2 times larger or (q / (q + COS2_ERROR))^2 times
       smaller, and Beckmann's exp(-(1 - c^2) / (c^2 alpha^2)) up to
       exp(min(COS2_ERROR, 1 - c^2) / (c^2 alpha^2)) times larger or
-      exp(-COS2_ERROR / (c^2 alpha^2)) times smaller; nothing for other closures and for the
+      exp(-COS2_ERROR / (c^2 alpha^2)) times smaller (the Principled's coat, metallic and
+      specular layers: the largest of theirs); nothing for other closures and for the
       anisotropic branch, which works with the half vector's components;
     - F82: near its zero (edge tint 0) the F82 Fresnel is a difference of two terms near 1
       that float32 keeps to FRESNEL_ERROR;
@@ -379,31 +380,20 @@ def cycles_rounding(measured: Measured, ref: np.ndarray) -> np.ndarray:
       axis (the larger move either way, summed): what float32 directions cost a sharp lobe."""
     bound = np.zeros(ref.shape)
     lobe = measured.variant.lobe
+    h = measured.wi + measured.wo
+    c2 = h[:, 2] ** 2 / np.sum(h * h, axis=-1)
     if lobe in ALPHAS:
         alphas = Program(list(ALPHAS[lobe](expr.var("roughness"), expr.var("anisotropy"))))
-        h = measured.wi + measured.wo
-        c2 = h[:, 2] ** 2 / np.sum(h * h, axis=-1)
+        beckmann = measured.variant.options.get("distribution") == "beckmann"
         for channel in range(3):
             p = measured.channel_params(channel)
-            ax, ay = (np.broadcast_to(np.asarray(a, np.float64), c2.shape)
-                      for a in alphas({"roughness": p["roughness"], "anisotropy": p["anisotropy"]}))
-            isotropic = ax.astype(np.float32) == ay.astype(np.float32)
-            floor = np.maximum(ax * ay * c2, 1e-20)  # singular closures (f = 0) aside
-            if measured.variant.options.get("distribution") == "beckmann":
-                up = np.exp(np.minimum(np.minimum(COS2_ERROR, 1.0 - c2) / floor, 700.0)) - 1.0
-                down = 1.0 - np.exp(-COS2_ERROR / floor)
-            else:
-                q = 1.0 - c2 + floor
-                up = (q / np.maximum(q - COS2_ERROR, floor)) ** 2 - 1.0
-                down = 1.0 - (q / (q + COS2_ERROR)) ** 2
-            factor = np.maximum(up, down)
-            bound[:, channel] = np.where(isotropic, factor, 0.0) * ref[:, channel]
+            ax, ay = alphas({"roughness": p["roughness"], "anisotropy": p["anisotropy"]})
+            bound[:, channel] = _cancellation(c2, ax, ay, beckmann) * ref[:, channel]
     if lobe == "blender_metallic_f82":
         # F = saturate(mix(f0, 1, s^5) - b cos s^6) cancels towards 0 where the tint is small:
         # float32 leaves it FRESNEL_ERROR off, that is FRESNEL_ERROR / F relatively.
         fresnel = Program([f82(expr.var("c"), saturate(expr.var("f0")), f82_b_from_tint(saturate(expr.var("f0")),
                                                                                           saturate(expr.var("tint"))))])
-        h = measured.wi + measured.wo
         cos_d = np.sum(h * measured.wi, axis=-1) / np.linalg.norm(h, axis=-1)
         for channel in range(3):
             p = measured.channel_params(channel)
@@ -417,6 +407,14 @@ def cycles_rounding(measured: Measured, ref: np.ndarray) -> np.ndarray:
             (value,) = albedo({"mu": measured.wo[:, 2], "r": measured.channel_params(channel)["roughness"]})
             bound[:, channel] += np.where(np.asarray(value) < 2e-5, ref[:, channel], 0.0)
     if lobe == "blender_principled":
+        # Its coat (always isotropic) and its metallic and specular layers (where Anisotropic is
+        # 0) are GGX closures: the cancellation of the one whose peak this is, the largest.
+        p = measured.channel_params(0)
+        coat_alpha = np.clip(p["coat_roughness"], 0.0, 1.0) ** 2
+        coat = np.where(p["coat_weight"] > 1e-5, _cancellation(c2, coat_alpha, coat_alpha, False), 0.0)
+        alphas = Program(list(metallic_alphas(expr.var("roughness"), expr.var("anisotropic"))))
+        base = _cancellation(c2, *alphas({"roughness": p["roughness"], "anisotropic": p["anisotropic"]}), False)
+        bound += np.maximum(coat, base)[:, None] * ref
         # With a Coat Weight of 1 a Coat Tint channel weighs what lies below by
         # mix(1, tint^(1 / cos_t), 1) = 1 + (tint^(1 / cos_t) - 1), which float32 rounds to 0
         # once tint^(1 / cos_t) is under 2^-25: the layering's maximum then skips the channel
@@ -446,6 +444,21 @@ def cycles_rounding(measured: Measured, ref: np.ndarray) -> np.ndarray:
                 else:
                     bound += np.maximum(largest, moved)
     return bound
+
+
+def _cancellation(c2: np.ndarray, ax, ay, beckmann: bool) -> np.ndarray:
+    """The relative error of Cycles' isotropic D at cos^2(theta_h) = ``c2`` (0 where the
+    closure is anisotropic in float32; :func:`cycles_rounding`'s cancellation)."""
+    ax, ay = (np.broadcast_to(np.asarray(a, np.float64), c2.shape) for a in (ax, ay))
+    floor = np.maximum(ax * ay * c2, 1e-20)  # singular closures (f = 0) aside
+    if beckmann:
+        up = np.exp(np.minimum(np.minimum(COS2_ERROR, 1.0 - c2) / floor, 700.0)) - 1.0
+        down = 1.0 - np.exp(-COS2_ERROR / floor)
+    else:
+        q = 1.0 - c2 + floor
+        up = (q / np.maximum(q - COS2_ERROR, floor)) ** 2 - 1.0
+        down = 1.0 - (q / (q + COS2_ERROR)) ** 2
+    return np.where(ax.astype(np.float32) == ay.astype(np.float32), np.maximum(up, down), 0.0)
 
 
 def _perpendiculars(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -665,7 +678,8 @@ def measure_dielectric_albedo_table(scene: bpy.types.Scene, size: int, sqrt_mu: 
     light = np.tile([[0.0, math.sin(math.radians(30.0)), math.cos(math.radians(30.0))]], (len(mu), 1))
     ior = (1.0 + zz * zz) / (1.0 - zz * zz)
     n = len(mu)
-    variant = Variant("blender_principled", {"distribution": "ggx"})
+    variant = Variant("blender_principled", {"distribution": "ggx",
+                                             **versions.options_for("blender_principled", bpy.app.version)})
     params = default_params(variant, n)
     params.update({"base_color": np.tile(np.float32([1.0, 0.5, 0.0]), (n, 1)), "roughness": xx.astype(np.float32),
                    "ior": ior.astype(np.float32)})

@@ -36,16 +36,12 @@ ALPHAS: dict[str, Callable] = {
 
 #: Lobe id -> the first release whose Cycles has its node (the Metallic BSDF is new in 4.3).
 FIRST_RELEASE = {metallic.F82.id: (4, 3), metallic.CONDUCTOR.id: (4, 3)}
-#: Lobe id -> the first release whose closure it writes, where earlier ones differ (4.2's
-#: Principled BSDF is not written).
-FIRST_WRITTEN = {principled.LOBE.id: (4, 5)}
 
 
 def available(lobe_id: str, version: Sequence[int]) -> bool:
-    """Whether Blender ``version`` has the node of native lobe ``lobe_id`` and the lobe writes
-    its closure there."""
-    release = tuple(version[:2])
-    return max(FIRST_RELEASE.get(lobe_id, (0, 0)), FIRST_WRITTEN.get(lobe_id, (0, 0))) <= release
+    """Whether Blender ``version`` has the node of native lobe ``lobe_id`` (the lobes write
+    every read release's form of their closure, :mod:`.versions`)."""
+    return FIRST_RELEASE.get(lobe_id, (0, 0)) <= tuple(version[:2])
 
 
 def colour_linear_holds(lobe_id: str, options: Mapping[str, str]) -> dict[str, float] | None:
@@ -85,5 +81,5 @@ def setup_name(lobe_id: str, options: dict[str, str]) -> str:
     return "_".join([lobe_id, *options.values()])
 
 
-__all__ = ["ALPHAS", "FIRST_RELEASE", "FIRST_WRITTEN", "LOBES", "NODES", "NodeSpec", "available",
+__all__ = ["ALPHAS", "FIRST_RELEASE", "LOBES", "NODES", "NodeSpec", "available",
            "colour_linear_holds", "setup_name", "setups"]

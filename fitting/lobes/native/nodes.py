@@ -7,6 +7,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+from .versions import OPTION
+
 
 @dataclass(frozen=True)
 class NodeSpec:
@@ -21,6 +23,19 @@ class NodeSpec:
     #: Parameters that are one channel of a colour or vector socket (an RGB node is one lobe
     #: per channel, each with that channel's value); the others are the node's single values.
     colour: tuple[str, ...] = ()
+    #: Form (``blender`` option value) -> parameters whose socket that release's node lacks
+    #: (4.2's Principled BSDF has no Diffuse Roughness): the lobe's form computes as if they
+    #: were at their defaults, and a node tree leaves them out.
+    absent: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+
+    def absent_for(self, options: Mapping[str, str]) -> tuple[str, ...]:
+        """The parameters the node of a lobe with ``options`` has no socket for."""
+        return tuple(self.absent.get(options.get(OPTION, ""), ()))
+
+    def sockets_for(self, options: Mapping[str, str]) -> dict[str, str]:
+        """Parameter -> socket name for the node of a lobe with ``options`` (its release's)."""
+        gone = self.absent_for(options)
+        return {name: socket for name, socket in self.sockets.items() if name not in gone}
 
     def properties(self, options: Mapping[str, str]) -> dict[str, str]:
         """Every node property to set for a lobe with ``options``."""

@@ -49,6 +49,8 @@ from ..base import LobeType, Param
 from ..sampling import cosine_pdf, cosine_sample
 from . import tables, versions
 from .cycles import (
+    ROUGHNESS_SQ_THRESH,
+    ROUGHNESS_SQ_THRESH_4_2,
     f82,
     f82_average,
     f82_b_from_tint,
@@ -76,6 +78,7 @@ NODE = NodeSpec(
      "diffuse_roughness": "Diffuse Roughness"},
     options={"distribution": ("distribution", {"multi_ggx": "MULTI_GGX", "ggx": "GGX"})},
     colour=("base_color", "specular_tint", "coat_tint", "sheen_tint"),
+    absent={"4_2": ("diffuse_roughness",)},  # the socket is new in 4.3
 )
 
 PARAMS = (
@@ -154,6 +157,8 @@ def albedo_estimate(ax, ay, cos_o, eta, f0, form: str):
 def brdf(wi, wo, p, opt):
     form, multi = opt[versions.OPTION], opt["distribution"] == "multi_ggx"
     rebuilt = form == "5_3"  # 5.3's layering (bsdf_coat_setup, closure_layer_albedo)
+    early = form == "4_2"  # 4.2's coat (no compensation, no table) and Lambert diffuse
+    singular = ROUGHNESS_SQ_THRESH_4_2 if early else ROUGHNESS_SQ_THRESH
     mu = wo.z
     w = m.const(1.0)
     total = m.const(0.0)
@@ -168,26 +173,31 @@ def brdf(wi, wo, p, opt):
     coat_on = m.gt(p["coat_weight"], WEIGHT_CUTOFF)
     coat_ior = m.max(p["coat_ior"], 1.0)
     coat_alpha = saturate(p["coat_roughness"]) * saturate(p["coat_roughness"])
-    coat_ss, cos_d = microfacet_reflection(wi, wo, coat_alpha, coat_alpha, "ggx")
-    coat_average = fresnel_dielectric_average(coat_ior)
-    coat_comp = ggx_energy_compensation(coat_alpha, coat_alpha, mu, coat_average, form)
+    coat_ss, cos_d = microfacet_reflection(wi, wo, coat_alpha, coat_alpha, "ggx", singular_below=singular)
+    if early:
+        # 4.2's bsdf_microfacet_setup_fresnel_dielectric neither compensates the coat nor has a
+        # table for a plain dielectric: its estimate is the Fresnel at the view, a smooth one's.
+        coat_comp = 1.0
+        estimate = fresnel_dielectric(mu, coat_ior)
+    else:
+        coat_comp = ggx_energy_compensation(coat_alpha, coat_alpha, mu, fresnel_dielectric_average(coat_ior), form)
+        estimate = m.select(m.gt(coat_ior, 1.0), albedo_estimate(coat_alpha, coat_alpha, mu, coat_ior,
+                                                                f0_from_ior(coat_ior), form), 0.0)
     coat_f = p["coat_weight"] * w * fresnel_dielectric(cos_d, coat_ior) * coat_ss * coat_comp
     total = total + m.select(coat_on, coat_f, 0.0)
-    estimate = m.select(m.gt(coat_ior, 1.0), albedo_estimate(coat_alpha, coat_alpha, mu, coat_ior,
-                                                            f0_from_ior(coat_ior), form), 0.0)
     cos_t = m.safe_sqrt(1.0 - (1.0 - mu * mu) / (coat_ior * coat_ior))
     tint = m.pow(m.max(p["coat_tint"], 0.0), 1.0 / m.max(cos_t, m.TINY))
     if rebuilt:
         coat_w = saturate(1.0 - p["coat_weight"] * (1.0 - tint * (1.0 - estimate)))
     else:
-        # The layer's weight carries the darkening comp / energy_scale = comp E.
-        darkening = coat_comp * ggx_albedo(coat_alpha, coat_alpha, mu, form)
+        # The layer's weight carries the darkening comp / energy_scale = comp E (none in 4.2).
+        darkening = 1.0 if early else coat_comp * ggx_albedo(coat_alpha, coat_alpha, mu, form)
         coat_w = saturate(1.0 - p["coat_weight"] * darkening * estimate) * mix(1.0, tint, p["coat_weight"])
     w = w * m.select(coat_on, coat_w, 1.0)
 
     # Metallic
     ax, ay = metallic_alphas(p["roughness"], p["anisotropic"])
-    metal_ss, cos_d = microfacet_reflection(wi, wo, ax, ay, "ggx", p["anisotropic_rotation"])
+    metal_ss, cos_d = microfacet_reflection(wi, wo, ax, ay, "ggx", p["anisotropic_rotation"], singular)
     f0_metal = saturate(p["base_color"])
     b = f82_b_from_tint(f0_metal, m.min(p["specular_tint"], 1.0))
     metal_f = f82(cos_d, f0_metal, b) * metal_ss
@@ -233,8 +243,9 @@ def brdf(wi, wo, p, opt):
     total = total + m.select(spec_on, w * spec_f, 0.0)
     w = w * m.select(spec_on, saturate(1.0 - spec_share), 1.0)
 
-    # Diffuse
-    return total + w * diffuse(wi, wo, m.max(p["base_color"], 0.0), p["diffuse_roughness"], form)
+    # Diffuse (4.2's node has no Diffuse Roughness: Lambert, the Oren-Nayar form at roughness 0)
+    roughness = 0.0 if early else p["diffuse_roughness"]
+    return total + w * diffuse(wi, wo, m.max(p["base_color"], 0.0), roughness, form)
 
 
 
@@ -252,7 +263,7 @@ LOBE = LobeType(
     energy="Layers weighted by one minus the albedo of the layers above: albedo about at most 1 for colours <= 1 "
     "(the estimates are Cycles' tables, not exact integrals).",
     albedo_bound=None,
-    options={"distribution": ("multi_ggx", "ggx"), versions.OPTION: ("4_5", "5_3")},
+    options={"distribution": ("multi_ggx", "ggx"), versions.OPTION: ("4_5", "4_2", "5_3")},
     widths=("roughness", "coat_roughness", "sheen_roughness"),
     isotropic_when=lambda q: q["anisotropic"] == 0.0,
     reciprocal=False,

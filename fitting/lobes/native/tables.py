@@ -12,7 +12,8 @@ sources. Sets are named by the earliest measured release that has them:
 - ``ggx_5_3``: 5.3.1 indexes ``ggx_E`` by the square root of the view cosine;
 - ``gen_schlick_4_5``: ``ggx_gen_schlick_ior_s`` (16^3 over roughness, the view cosine and
   sqrt((IOR - 1) / (IOR + 1))), the Principled BSDF's estimate of its dielectric layers' albedo
-  in 4.5 and 5.0;
+  in 4.5 and 5.0 (measured there) and of its specular layer's in 4.2 (4.2.23 holds the same
+  entries: measured within 2e-6 of them);
 - ``gen_schlick_5_3``: 5.3.1's, 32^3 and indexed by the square root of the view cosine;
 - ``sheen_4_2``: the Sheen BSDF's LTC, ``a``, ``b`` and ``albedo`` (32 x 32, rows over roughness,
   columns over the view cosine), the same in every measured release.
@@ -31,7 +32,7 @@ DIR = Path(__file__).resolve().parent / "tables"
 GGX_SET = {"4_2": "ggx_4_2", "4_5": "ggx_4_2", "5_0": "ggx_4_2", "5_3": "ggx_5_3"}
 #: A Principled form -> the dielectric albedo-estimate set (``ggx_gen_schlick_ior_s``) its
 #: release holds.
-DIELECTRIC_SET = {"4_5": "gen_schlick_4_5", "5_3": "gen_schlick_5_3"}
+DIELECTRIC_SET = {"4_2": "gen_schlick_4_5", "4_5": "gen_schlick_4_5", "5_3": "gen_schlick_5_3"}
 #: Sets indexed by sqrt(cos theta_o) rather than cos theta_o (``mu_to_y_index``, 5.3).
 SQRT_MU = {"ggx_5_3", "gen_schlick_5_3"}
 #: The sheen LTC set: 4.2.23 to 5.3.1 hold the same (measured: within 6e-5 of each other,

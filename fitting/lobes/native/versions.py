@@ -31,10 +31,12 @@ FORMS: dict[str, tuple[tuple[tuple[int, int], str], ...]] = {
     # new in 4.3.
     "blender_metallic_conductor": (((4, 3), "4_5"), ((5, 0), "5_0"), ((5, 3), "5_3")),
     "blender_metallic_f82": (((4, 3), "4_5"), ((5, 3), "5_3")),
-    # Written from 4.5 (fitting.lobes.native.FIRST_WRITTEN). 5.3: the coat weighs the layers
-    # below by its estimate alone (OpenPBR's coat), the specular layer by its own channel's
-    # Multiscatter darkening times the largest estimate; the estimate table 32^3 by sqrt(cos).
-    "blender_principled": (((4, 5), "4_5"), ((5, 3), "5_3")),
+    # 4.2: no Diffuse Roughness socket (Lambert), a coat without energy compensation whose
+    # albedo estimate is its Fresnel at the view; 4.5: Oren-Nayar diffuse, the coat compensated
+    # and estimated from the dielectric table. 5.3: the coat weighs the layers below by its
+    # estimate alone (OpenPBR's coat), the specular layer by its own channel's Multiscatter
+    # darkening times the largest estimate; the estimate table 32^3 by sqrt(cos).
+    "blender_principled": (((4, 2), "4_2"), ((4, 5), "4_5"), ((5, 3), "5_3")),
 }
 
 OPTION = "blender"
