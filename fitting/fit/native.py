@@ -163,7 +163,7 @@ def _node(lobes: list[Lobe], scales: list[float], version: Sequence[int] | None)
     options = {**first.lobe_type.default_options(), **first.options}
     if version is not None:
         if not native.available(first.type, version):
-            raise NativeError(f"{where}: Blender {version_text(version)} has no such node (or it is not written)")
+            raise NativeError(f"{where}: Blender {version_text(version)} has no such node")
         wanted = versions.options_for(first.type, version).get(versions.OPTION)
         if wanted is not None and options[versions.OPTION] != wanted:
             raise NativeError(f"{where}: made for the form {options[versions.OPTION]!r} of its closure; Blender "
@@ -172,7 +172,7 @@ def _node(lobes: list[Lobe], scales: list[float], version: Sequence[int] | None)
     holds = native.colour_linear_holds(first.type, options)
     linear = holds is not None and all(lobe.params[k] == v for lobe in lobes for k, v in holds.items())
     inputs: dict[str, float | tuple[float, float, float]] = {}
-    for name, socket in spec.sockets.items():
+    for name, socket in spec.sockets_for(options).items():
         values = [lobe.params[name] for lobe in lobes]
         if name in spec.colour:
             if name == WEIGHT and linear:
@@ -243,17 +243,18 @@ def native_model(model: str, channels: int, version: Sequence[int], isotropic: b
     lobes_ = []
     for lobe in parsed.lobes:
         if not native.available(lobe.type, version):
-            raise FitError(f"native model {model!r}: Blender {version_text(version)} has no {lobe.lobe_type.title} "
-                           "(or its closure is not written for that release: docs/native.md)")
+            raise FitError(f"native model {model!r}: Blender {version_text(version)} has no {lobe.lobe_type.title}")
         wanted = versions.options_for(lobe.type, version)
         given = lobe.options.get(versions.OPTION)
         if given is not None and given != wanted.get(versions.OPTION):
             raise FitError(f"native model {model!r}: {lobe.type} takes the form Blender {version_text(version)} "
                            f"computes ({wanted.get(versions.OPTION)}); leave out blender={given}")
+        options = {**lobe.options, **wanted}
         held = {k: v for k, v in HELD.get(lobe.type, {}).items() if k not in free_layers}
+        held |= {k: lobe.lobe_type.defaults()[k] for k in native.NODES[lobe.type].absent_for(options)}
         start = {k: v for k, v in START.get(lobe.type, {}).items() if k not in held}
         params = {**lobe.params, **held, **start}
-        lobes_.append(replace(lobe, params=params, options={**lobe.options, **wanted}))
+        lobes_.append(replace(lobe, params=params, options=options))
     holds = [native.colour_linear_holds(lobe.type, lobe.options) for lobe in lobes_]
     if all(h is not None for h in holds):
         template = Stack.linear([lobe.with_params(**{WEIGHT: 1.0}, **h).with_scale([1.0] * channels)
@@ -278,13 +279,15 @@ def native_constraints(stack: Stack, isotropic: bool, layers: set[str] | frozens
     free_layers = {name for layer in layers for name in LAYERS[layer]}
     if stack.representation == "linear":
         for k, lobe in enumerate(stack.lobes):
-            fixed = [WEIGHT, *native.colour_linear_holds(lobe.type, lobe.options), *_held_names(isotropic)]
+            fixed = [WEIGHT, *native.colour_linear_holds(lobe.type, lobe.options), *_held_names(isotropic),
+                     *native.NODES[lobe.type].absent_for(lobe.options)]
             held |= {(f"lobes[{k}]", name) for name in fixed if name in lobe.params}
         return Constraints(held=frozenset(held))
     for j, lobe in enumerate(stack.lobes[0]):
         paths = [f"lobes[{c}][{j}]" for c in range(stack.channels)]
         colour = native.NODES[lobe.type].colour
-        fixed = set(_held_names(isotropic)) | set(HELD.get(lobe.type, {})) - free_layers
+        fixed = (set(_held_names(isotropic)) | set(HELD.get(lobe.type, {})) - free_layers
+                 | set(native.NODES[lobe.type].absent_for(lobe.options)))
         for name in lobe.lobe_type.param_names:
             if name in fixed:
                 held |= {(path, name) for path in paths}

@@ -120,8 +120,19 @@ def test_native_model_strings():
     assert parse_version("5.0.1") == (5, 0)
 
 
+def test_the_4_2_principled_has_no_diffuse_roughness():
+    """4.2's Principled BSDF has no Diffuse Roughness socket (new in 4.3): its model holds the
+    parameter at 0 (Lambert, what the 4.2 form computes) and its node has no such input."""
+    nm = native_model("principled+coat", 3, (4, 2), isotropic=True)
+    lobe = nm.template.lobes[0][0]
+    assert lobe.options["blender"] == "4_2" and lobe.params["diffuse_roughness"] == 0.0
+    assert ("lobes[0][0]", "diffuse_roughness") in nm.constraints.held
+    (node,) = node_settings(nm.template, (4, 2))
+    assert "Diffuse Roughness" not in node.inputs and "Coat Weight" in node.inputs
+    assert "Diffuse Roughness" in node_settings(native_model("principled", 3, (4, 5), True).template)[0].inputs
+
+
 @pytest.mark.parametrize(("model", "version", "message"), [
-    ("principled", (4, 2), "has no Blender Principled BSDF"),
     ("metallic", (4, 2), "has no Blender Metallic BSDF"),
     ("diffuse+metallic", V50, "not linear in its colour"),
     ("wood", V50, "not a Blender node"),
@@ -313,7 +324,8 @@ def test_a_stack_without_native_lobes_is_refitted_onto_native_models():
 
 
 def test_the_release_chooses_the_models():
-    assert default_models((4, 2))[0] != "principled" and default_models(V50)[0] == "principled"
+    assert default_models((4, 2))[0] == "principled" and default_models(V50)[0] == "principled"
+    assert native_model(default_models((4, 2))[0], 3, (4, 2), True).template.lobes[0][0].options["blender"] == "4_2"
     conversion = make_native(Stack.linear([L("lambert", (0.5, 0.5, 0.5))]), (4, 2))
     assert conversion.native.lobes[0].options == {"blender": "4_2"}
 
