@@ -18,7 +18,7 @@ it (a Cycles position render), and a Lambertian surface gives back 1 / pi to 1e-
 
 Runtime, 2 loaded cores: about 18 s after the extension is installed on bpy 5.0.1 (13 set-ups,
 130,000 pairs, render in one Cycles and one EEVEE frame; 16 s on 4.5.18, 18 s on 5.3.1 with 13,
-13 s on 4.2.23 with 5).
+13 s on 4.2.23 with 7).
 """
 
 from __future__ import annotations

@@ -1,7 +1,9 @@
 """Blender's Principled BSDF, one colour channel: ``blender_principled`` (Cycles
 ``svm/closure.h`` CLOSURE_BSDF_PRINCIPLED_ID; transmission, subsurface, emission and thin film
-at their defaults: 0). Option ``blender``: ``"4_5"`` (4.5 and 5.0) or ``"5_3"`` (5.3, which
-rebuilt the layering: ``principled_bsdf_emission``, ``bsdf_coat_setup``, ``closure_layer_albedo``).
+at their defaults: 0). Option ``blender``: ``"4_2"`` (4.2: no Diffuse Roughness socket, a coat
+neither energy-compensated nor estimated from a table), ``"4_5"`` (4.5 and 5.0) or ``"5_3"`` (5.3,
+which rebuilt the layering: ``principled_bsdf_emission``, ``bsdf_coat_setup``,
+``closure_layer_albedo``).
 
 Cycles builds it as layers, top down, each weighting what lies below by one minus the layer's
 albedo estimate, w starting at 1:
@@ -10,12 +12,15 @@ albedo estimate, w starting at 1:
    times Sheen Weight and Sheen Tint; w *= saturate(1 - Sheen Weight max(Sheen Tint) A) (the
    largest channel: 4.5's ``closure_layering_weight``, 5.3's ``reduce_max`` of the weight).
 2. Coat (Coat Weight > 1e-5): GGX at Coat Roughness^2 with the exact dielectric Fresnel of Coat
-   IOR, always energy-compensated (Multiscatter GGX with F_ss = Kulla and Conty's fit of the
-   dielectric's average). Its estimate est = mix(F0, 1, s), s Cycles' ``ggx_gen_schlick_ior_s``
-   table at (roughness, the view cosine, sqrt((IOR - 1) / (IOR + 1))), and the Coat Tint's Beer
-   law along the refracted view, T = tint^(1 / cos_t), weigh the layers below:
-   4.5: w *= saturate(1 - Coat Weight E_c (1 + F_ms (1 - E) / E) est) mix(1, T, Coat Weight)
-   (the estimate times the closure's weight, which carries Multiscatter GGX's darkening);
+   IOR, from 4.5 always energy-compensated (Multiscatter GGX with F_ss = Kulla and Conty's fit
+   of the dielectric's average). Its estimate est = mix(F0, 1, s), s Cycles'
+   ``ggx_gen_schlick_ior_s`` table at (roughness, the view cosine, sqrt((IOR - 1) / (IOR + 1)))
+   (4.2: the Fresnel at the view, F(cos_o), ``bsdf_microfacet_estimate_albedo``'s smooth-surface
+   fallback, the closure uncompensated), and the Coat Tint's Beer law along the refracted view,
+   T = tint^(1 / cos_t), weigh the layers below:
+   4.2, 4.5: w *= saturate(1 - Coat Weight E_c (1 + F_ms (1 - E) / E) est) mix(1, T, Coat Weight)
+   (the estimate times the closure's weight, which carries Multiscatter GGX's darkening; 1 in
+   4.2);
    5.3: w *= saturate(1 - Coat Weight (1 - T (1 - est))) (OpenPBR 1.1's coat: the estimate
    alone, its table 32^3 and indexed by the square root of the view cosine).
 3. Metallic (> 1e-5): the F82-Tint conductor of saturate(Base Color) and min(Specular Tint, 1)
@@ -24,17 +29,20 @@ albedo estimate, w starting at 1:
    Level, the IOR that F0 gives, and the generalized Schlick Fresnel mix(F0 Specular Tint, 1, s)
    with s the real dielectric Fresnel remapped from [F0, 1] to [0, 1]. With d the layer's
    Multiscatter darkening (comp E, 1 for ``ggx``) and est its estimate (the table above at this
-   layer's roughness): 4.5: w *= saturate(1 - max over channels of d est) (over the channels
+   layer's roughness): 4.2, 4.5: w *= saturate(1 - max over channels of d est) (over the channels
    with weight left; 0 where the Fresnel at the view is 0 in every channel); 5.3:
    w *= saturate(1 - d max over channels of est), this channel's own d.
-5. Diffuse: the Diffuse closure of Base Color and Diffuse Roughness (its form of the release),
-   times w.
+5. Diffuse: the Diffuse closure of Base Color and Diffuse Roughness (its form of the release;
+   4.2: Lambert), times w.
+
+In 4.2 a microfacet layer is a mirror (f = 0 for a point light) up to alpha_x alpha_y = 5e-7, in
+4.5 and later up to 2e-10, as for the Glossy BSDF.
 
 Distribution ``multi_ggx`` (the default) compensates specular and metallic as the Glossy and
 Metallic BSDFs do. The layering reads the view alone: not reciprocal.
 
 **Channels.** The layering takes the largest channel of the sheen's and the specular layer's
-estimates (4.5: over the channels with weight left: a Coat Weight of 1 and a Coat Tint channel
+estimates (4.2, 4.5: over the channels with weight left: a Coat Weight of 1 and a Coat Tint channel
 of 0 black one out; 5.3: over all); both grow with their tint, so the largest is the one of the
 largest such tint channel. The lobe of channel c therefore takes that channel's Base Color,
 Specular Tint, Coat Tint and Sheen Tint and, as ``specular_tint_max`` and ``sheen_tint_max``,
@@ -107,7 +115,7 @@ CHANNEL_MAXIMA = ("specular_tint_max", "sheen_tint_max")
 
 def channel_maxima(specular_tint, sheen_tint, coat_weight, coat_tint, form: str = "4_5") -> dict:
     """``specular_tint_max`` and ``sheen_tint_max`` from the RGB sockets (arrays (..., 3), the
-    weights (...,)) for the lobe's ``blender`` form: the largest tint channel; in 4.5 and 5.0
+    weights (...,)) for the lobe's ``blender`` form: the largest tint channel; in 4.2 to 5.0
     for the specular layer among the channels the coat leaves some weight (a Coat Weight of 1
     with a Coat Tint channel of 0 blacks that channel out, and ``closure_layering_weight``'s
     safe division leaves it out of the maximum), in 5.3 among all (``closure_layer_albedo``
