@@ -107,7 +107,7 @@ PARAMS = (
     Param("sheen_roughness", 0.5, 0.0, 1.0, "the Sheen Roughness socket"),
     Param("sheen_tint", 1.0, 0.0, 1.0, "this channel of the Sheen Tint socket"),
     Param("sheen_tint_max", 1.0, 0.0, 1.0, "the largest channel of the Sheen Tint socket"),
-    Param("diffuse_roughness", 0.0, 0.0, 1.0, "the Diffuse Roughness socket (Oren-Nayar sigma)"),
+    Param("diffuse_roughness", 0.0, 0.0, 1.0, "the Diffuse Roughness socket (Oren-Nayar sigma; none in 4.2: Lambert)"),
 )
 #: Parameters that are not sockets but follow from them (:func:`channel_maxima`).
 CHANNEL_MAXIMA = ("specular_tint_max", "sheen_tint_max")
