@@ -8,7 +8,8 @@ numpy float64.
 Asserted, per set-up: where Cycles resolves f to 1 % (its own float32 rounding, estimated by
 ``cycles_rounding``, under 1 % of the value), numpy is within 1 % of it; at most 15 % of the
 values above 1e-4 /sr are unresolved (the sharpest lobes near their peak); and every value,
-resolved or not, is within twice 1 % + that rounding estimate. The harness's own tables (GGX
+resolved or not, is within twice 1 % + that rounding estimate. For the Principled BSDF, whose
+forms differ most, every other release's form is more than 5 % off on the same pixels. The harness's own tables (GGX
 albedos, the sheen LTC, the Principled's dielectric estimate) were measured from Cycles by the
 same harness (bench/native_tables.py); these renders are independent of that measurement. EEVEE renders the same pixels;
 its difference from Cycles is printed (EEVEE approximates), not asserted.
@@ -23,9 +24,12 @@ Runtime, 2 loaded cores: about 18 s after the extension is installed on bpy 5.0.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
+from fitting import lobes
 from fitting.lobes.native import setup_name, setups
 from tests.blender import bpy_harness
 
@@ -87,3 +91,17 @@ def test_native_lobe_is_the_node(setup: str, measured) -> None:
     assert row["max_rel"] <= 0.01, row
     assert row["unresolved_share"] <= 0.15, row
     assert row["max_ratio"] <= 2.0, row
+
+
+@pytest.mark.parametrize("setup", [s for s in _setups() if s.startswith("blender_principled")])
+def test_the_principled_of_another_release_is_not_the_node(setup, measured) -> None:
+    """The Principled's forms differ where the harness looks: on this release's pixels every
+    other form is far outside the 1 % its own keeps, so the test above tells the releases'
+    closures apart (4.2's coat and diffuse from 4.5's, 4.5's layering from 5.3's)."""
+    h = harness()
+    (m,) = [m for m in measured["CYCLES"] if m.variant.name == setup]
+    own = m.variant.options["blender"]
+    for form in lobes.get("blender_principled").options["blender"]:
+        if form != own:
+            other = replace(m, variant=h.Variant(m.variant.lobe, {**m.variant.options, "blender": form}))
+            assert h.agreement(other, h.reference(other))["max_rel"] > 0.05, form
