@@ -48,7 +48,7 @@ def test_native_command_maps_a_lambertian_stack_for_an_older_release(tmp_path, c
 
 
 @pytest.mark.parametrize(("args", "message"), [
-    (["native", "preset:lambert_lafortune", "--model", "principled", "--blender", "4.2"], "no Blender Principled"),
+    (["native", "preset:lambert_lafortune", "--model", "metallic", "--blender", "4.2"], "no Blender Metallic"),
     (["native", "preset:lambert_lafortune", "--blender", "five"], "write MAJOR.MINOR"),
     (["fit", "preset:lambert_lafortune", "--model", "metallic+diffuse"], "not linear in its colour"),
 ])

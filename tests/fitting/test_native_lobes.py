@@ -361,6 +361,29 @@ def test_a_principled_without_specular_is_the_diffuse_bsdf():
                                rtol=1e-12)
 
 
+@pytest.mark.parametrize("distribution", ["ggx", "multi_ggx"])
+def test_the_4_2_principled_coat_is_plain_ggx_over_lambert(distribution):
+    # 4.2: no specular (IOR Level 0), a coat of weight w: f = w F(h.wi) GGX + (1 - w F(cos_o)) C / pi,
+    # the coat single-scattering GGX (the Glossy BSDF's, no compensation), its estimate the
+    # exact dielectric Fresnel at the view (Walter et al. 2007, eq. 22), the diffuse Lambert
+    # whatever Diffuse Roughness says (4.2's node has no such socket).
+    wi, wo = PAIRS
+    w, n, c = 0.7, 1.8, 0.6
+
+    def fresnel(cos):
+        g = np.sqrt(n * n - 1.0 + cos * cos)
+        return 0.5 * ((g - cos) / (g + cos)) ** 2 * (1.0 + ((cos * (g + cos) - 1.0) / (cos * (g - cos) + 1.0)) ** 2)
+
+    p = principled(metallic=0.0, ior_level=0.0, base_color=c, diffuse_roughness=0.7, coat_weight=w,
+                   coat_roughness=0.4, coat_ior=n)
+    got = value("blender_principled", p, wi, wo, {"distribution": distribution, "blender": "4_2"})
+    ggx = value("blender_glossy", {"base_color": 1.0, "roughness": 0.4, "anisotropy": 0.0, "rotation": 0.0}, wi, wo,
+                {"distribution": "ggx", "blender": "4_2"})
+    h = (wi + wo) / np.linalg.norm(wi + wo, axis=-1, keepdims=True)
+    expected = w * fresnel(np.sum(h * wi, axis=-1)) * ggx + (1.0 - w * fresnel(wo[..., 2])) * c / math.pi
+    np.testing.assert_allclose(got, expected, rtol=1e-12)
+
+
 def test_principled_layers_weigh_what_lies_below():
     # A coat takes energy from the layers under it (never adds), more towards grazing views, and
     # a black Coat Tint under a full coat leaves only the coat.
