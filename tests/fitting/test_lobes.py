@@ -21,6 +21,7 @@ from scipy import special
 
 from fitting import expr, lobes
 from fitting.evaluate import Directions, lobe_sample, lobe_value, lobe_value_and_grad
+from fitting.lobes import native
 from fitting.lobes.cook_torrance import erfc
 from fitting.numpy_eval import Program
 from tests.helpers import LOBE_CASES, case_id, mirror, sph, upper_hemisphere
@@ -93,7 +94,13 @@ def test_gradient_matches_central_differences(case):
                       {n: expr.var(n) for n in lt.param_names}, {**lt.default_options(), **options})
     reads_table = any(n.op == "texel" for n in expr.topological([traced]))
     assert np.mean(f > 0) > 0.25, "too few points where the lobe is not 0: the check would be empty"
+    # A native lobe's parameter whose socket its release's node lacks (4.2's Principled has no
+    # Diffuse Roughness) is not read: its derivative is exactly 0.
+    absent = native.NODES[lobe_id].absent_for(options) if lobe_id in native.NODES else ()
     for name in lt.param_names:
+        if name in absent:
+            assert not np.any(grads[name]), name
+            continue
         q = params[name]
         h = 1e-5 * np.maximum(np.abs(q), 1e-2)
 
