@@ -1,7 +1,9 @@
 """Blender's Principled BSDF, one colour channel: ``blender_principled`` (Cycles
 ``svm/closure.h`` CLOSURE_BSDF_PRINCIPLED_ID; transmission, subsurface, emission and thin film
-at their defaults: 0). Option ``blender``: ``"4_5"`` (4.5 and 5.0) or ``"5_3"`` (5.3, which
-rebuilt the layering: ``principled_bsdf_emission``, ``bsdf_coat_setup``, ``closure_layer_albedo``).
+at their defaults: 0). Option ``blender``: ``"4_2"`` (4.2: no Diffuse Roughness socket, a coat
+neither energy-compensated nor estimated from a table), ``"4_5"`` (4.5 and 5.0) or ``"5_3"`` (5.3,
+which rebuilt the layering: ``principled_bsdf_emission``, ``bsdf_coat_setup``,
+``closure_layer_albedo``).
 
 Cycles builds it as layers, top down, each weighting what lies below by one minus the layer's
 albedo estimate, w starting at 1:
@@ -10,12 +12,15 @@ albedo estimate, w starting at 1:
    times Sheen Weight and Sheen Tint; w *= saturate(1 - Sheen Weight max(Sheen Tint) A) (the
    largest channel: 4.5's ``closure_layering_weight``, 5.3's ``reduce_max`` of the weight).
 2. Coat (Coat Weight > 1e-5): GGX at Coat Roughness^2 with the exact dielectric Fresnel of Coat
-   IOR, always energy-compensated (Multiscatter GGX with F_ss = Kulla and Conty's fit of the
-   dielectric's average). Its estimate est = mix(F0, 1, s), s Cycles' ``ggx_gen_schlick_ior_s``
-   table at (roughness, the view cosine, sqrt((IOR - 1) / (IOR + 1))), and the Coat Tint's Beer
-   law along the refracted view, T = tint^(1 / cos_t), weigh the layers below:
-   4.5: w *= saturate(1 - Coat Weight E_c (1 + F_ms (1 - E) / E) est) mix(1, T, Coat Weight)
-   (the estimate times the closure's weight, which carries Multiscatter GGX's darkening);
+   IOR, from 4.5 always energy-compensated (Multiscatter GGX with F_ss = Kulla and Conty's fit
+   of the dielectric's average). Its estimate est = mix(F0, 1, s), s Cycles'
+   ``ggx_gen_schlick_ior_s`` table at (roughness, the view cosine, sqrt((IOR - 1) / (IOR + 1)))
+   (4.2: the Fresnel at the view, F(cos_o), ``bsdf_microfacet_estimate_albedo``'s smooth-surface
+   fallback, the closure uncompensated), and the Coat Tint's Beer law along the refracted view,
+   T = tint^(1 / cos_t), weigh the layers below:
+   4.2, 4.5: w *= saturate(1 - Coat Weight E_c (1 + F_ms (1 - E) / E) est) mix(1, T, Coat Weight)
+   (the estimate times the closure's weight, which carries Multiscatter GGX's darkening; 1 in
+   4.2);
    5.3: w *= saturate(1 - Coat Weight (1 - T (1 - est))) (OpenPBR 1.1's coat: the estimate
    alone, its table 32^3 and indexed by the square root of the view cosine).
 3. Metallic (> 1e-5): the F82-Tint conductor of saturate(Base Color) and min(Specular Tint, 1)
@@ -24,17 +29,20 @@ albedo estimate, w starting at 1:
    Level, the IOR that F0 gives, and the generalized Schlick Fresnel mix(F0 Specular Tint, 1, s)
    with s the real dielectric Fresnel remapped from [F0, 1] to [0, 1]. With d the layer's
    Multiscatter darkening (comp E, 1 for ``ggx``) and est its estimate (the table above at this
-   layer's roughness): 4.5: w *= saturate(1 - max over channels of d est) (over the channels
+   layer's roughness): 4.2, 4.5: w *= saturate(1 - max over channels of d est) (over the channels
    with weight left; 0 where the Fresnel at the view is 0 in every channel); 5.3:
    w *= saturate(1 - d max over channels of est), this channel's own d.
-5. Diffuse: the Diffuse closure of Base Color and Diffuse Roughness (its form of the release),
-   times w.
+5. Diffuse: the Diffuse closure of Base Color and Diffuse Roughness (its form of the release;
+   4.2: Lambert), times w.
+
+In 4.2 a microfacet layer is a mirror (f = 0 for a point light) up to alpha_x alpha_y = 5e-7, in
+4.5 and later up to 2e-10, as for the Glossy BSDF.
 
 Distribution ``multi_ggx`` (the default) compensates specular and metallic as the Glossy and
 Metallic BSDFs do. The layering reads the view alone: not reciprocal.
 
 **Channels.** The layering takes the largest channel of the sheen's and the specular layer's
-estimates (4.5: over the channels with weight left: a Coat Weight of 1 and a Coat Tint channel
+estimates (4.2, 4.5: over the channels with weight left: a Coat Weight of 1 and a Coat Tint channel
 of 0 black one out; 5.3: over all); both grow with their tint, so the largest is the one of the
 largest such tint channel. 4.5 skips the specular estimate where the layer's Fresnel at the view
 is 0 in every channel, a blacked-out one included: towards Brewster's angle of a high IOR that
@@ -52,6 +60,8 @@ from ..base import LobeType, Param
 from ..sampling import cosine_pdf, cosine_sample
 from . import tables, versions
 from .cycles import (
+    ROUGHNESS_SQ_THRESH,
+    ROUGHNESS_SQ_THRESH_4_2,
     f82,
     f82_average,
     f82_b_from_tint,
@@ -79,6 +89,7 @@ NODE = NodeSpec(
      "diffuse_roughness": "Diffuse Roughness"},
     options={"distribution": ("distribution", {"multi_ggx": "MULTI_GGX", "ggx": "GGX"})},
     colour=("base_color", "specular_tint", "coat_tint", "sheen_tint"),
+    absent={"4_2": ("diffuse_roughness",)},  # the socket is new in 4.3
 )
 
 PARAMS = (
@@ -101,7 +112,7 @@ PARAMS = (
     Param("sheen_roughness", 0.5, 0.0, 1.0, "the Sheen Roughness socket"),
     Param("sheen_tint", 1.0, 0.0, 1.0, "this channel of the Sheen Tint socket"),
     Param("sheen_tint_max", 1.0, 0.0, 1.0, "the largest channel of the Sheen Tint socket"),
-    Param("diffuse_roughness", 0.0, 0.0, 1.0, "the Diffuse Roughness socket (Oren-Nayar sigma)"),
+    Param("diffuse_roughness", 0.0, 0.0, 1.0, "the Diffuse Roughness socket (Oren-Nayar sigma; none in 4.2: Lambert)"),
 )
 #: Parameters that are not sockets but follow from them (:func:`channel_maxima`).
 CHANNEL_MAXIMA = ("specular_tint_max", "specular_tint_max_all", "sheen_tint_max")
@@ -109,11 +120,11 @@ CHANNEL_MAXIMA = ("specular_tint_max", "specular_tint_max_all", "sheen_tint_max"
 
 def channel_maxima(specular_tint, sheen_tint, coat_weight, coat_tint, form: str = "4_5") -> dict:
     """The :data:`CHANNEL_MAXIMA` from the RGB sockets (arrays (..., 3), the weights (...,)) for
-    the lobe's ``blender`` form: the largest tint channel; ``specular_tint_max`` in 4.5 and 5.0
+    the lobe's ``blender`` form: the largest tint channel; ``specular_tint_max`` in 4.2 to 5.0
     among the channels the coat leaves some weight (a Coat Weight of 1 with a Coat Tint channel
     of 0 blacks that channel out, and ``closure_layering_weight``'s safe division leaves it out
     of the maximum), in 5.3 among all (``closure_layer_albedo`` takes the maximum of the
-    estimate before it meets the weight); ``specular_tint_max_all`` among all (4.5's
+    estimate before it meets the weight); ``specular_tint_max_all`` among all (4.2 to 5.0's
     ``is_zero`` of the Fresnel at the view, before the weight)."""
     import numpy as np
 
@@ -161,6 +172,8 @@ def albedo_estimate(ax, ay, cos_o, eta, f0, form: str):
 def brdf(wi, wo, p, opt):
     form, multi = opt[versions.OPTION], opt["distribution"] == "multi_ggx"
     rebuilt = form == "5_3"  # 5.3's layering (bsdf_coat_setup, closure_layer_albedo)
+    early = form == "4_2"  # 4.2's coat (no compensation, no table) and Lambert diffuse
+    singular = ROUGHNESS_SQ_THRESH_4_2 if early else ROUGHNESS_SQ_THRESH
     mu = wo.z
     w = m.const(1.0)
     total = m.const(0.0)
@@ -175,26 +188,31 @@ def brdf(wi, wo, p, opt):
     coat_on = m.gt(p["coat_weight"], WEIGHT_CUTOFF)
     coat_ior = m.max(p["coat_ior"], 1.0)
     coat_alpha = saturate(p["coat_roughness"]) * saturate(p["coat_roughness"])
-    coat_ss, cos_d = microfacet_reflection(wi, wo, coat_alpha, coat_alpha, "ggx")
-    coat_average = fresnel_dielectric_average(coat_ior)
-    coat_comp = ggx_energy_compensation(coat_alpha, coat_alpha, mu, coat_average, form)
+    coat_ss, cos_d = microfacet_reflection(wi, wo, coat_alpha, coat_alpha, "ggx", singular_below=singular)
+    if early:
+        # 4.2's bsdf_microfacet_setup_fresnel_dielectric neither compensates the coat nor has a
+        # table for a plain dielectric: its estimate is the Fresnel at the view, a smooth one's.
+        coat_comp = 1.0
+        estimate = fresnel_dielectric(mu, coat_ior)
+    else:
+        coat_comp = ggx_energy_compensation(coat_alpha, coat_alpha, mu, fresnel_dielectric_average(coat_ior), form)
+        estimate = m.select(m.gt(coat_ior, 1.0), albedo_estimate(coat_alpha, coat_alpha, mu, coat_ior,
+                                                                f0_from_ior(coat_ior), form), 0.0)
     coat_f = p["coat_weight"] * w * fresnel_dielectric(cos_d, coat_ior) * coat_ss * coat_comp
     total = total + m.select(coat_on, coat_f, 0.0)
-    estimate = m.select(m.gt(coat_ior, 1.0), albedo_estimate(coat_alpha, coat_alpha, mu, coat_ior,
-                                                            f0_from_ior(coat_ior), form), 0.0)
     cos_t = m.safe_sqrt(1.0 - (1.0 - mu * mu) / (coat_ior * coat_ior))
     tint = m.pow(m.max(p["coat_tint"], 0.0), 1.0 / m.max(cos_t, m.TINY))
     if rebuilt:
         coat_w = saturate(1.0 - p["coat_weight"] * (1.0 - tint * (1.0 - estimate)))
     else:
-        # The layer's weight carries the darkening comp / energy_scale = comp E.
-        darkening = coat_comp * ggx_albedo(coat_alpha, coat_alpha, mu, form)
+        # The layer's weight carries the darkening comp / energy_scale = comp E (none in 4.2).
+        darkening = 1.0 if early else coat_comp * ggx_albedo(coat_alpha, coat_alpha, mu, form)
         coat_w = saturate(1.0 - p["coat_weight"] * darkening * estimate) * mix(1.0, tint, p["coat_weight"])
     w = w * m.select(coat_on, coat_w, 1.0)
 
     # Metallic
     ax, ay = metallic_alphas(p["roughness"], p["anisotropic"])
-    metal_ss, cos_d = microfacet_reflection(wi, wo, ax, ay, "ggx", p["anisotropic_rotation"])
+    metal_ss, cos_d = microfacet_reflection(wi, wo, ax, ay, "ggx", p["anisotropic_rotation"], singular)
     f0_metal = saturate(p["base_color"])
     b = f82_b_from_tint(f0_metal, m.min(p["specular_tint"], 1.0))
     metal_f = f82(cos_d, f0_metal, b) * metal_ss
@@ -241,8 +259,9 @@ def brdf(wi, wo, p, opt):
     total = total + m.select(spec_on, w * spec_f, 0.0)
     w = w * m.select(spec_on, saturate(1.0 - spec_share), 1.0)
 
-    # Diffuse
-    return total + w * diffuse(wi, wo, m.max(p["base_color"], 0.0), p["diffuse_roughness"], form)
+    # Diffuse (4.2's node has no Diffuse Roughness: Lambert, the Oren-Nayar form at roughness 0)
+    roughness = 0.0 if early else p["diffuse_roughness"]
+    return total + w * diffuse(wi, wo, m.max(p["base_color"], 0.0), roughness, form)
 
 
 
@@ -260,7 +279,7 @@ LOBE = LobeType(
     energy="Layers weighted by one minus the albedo of the layers above: albedo about at most 1 for colours <= 1 "
     "(the estimates are Cycles' tables, not exact integrals).",
     albedo_bound=None,
-    options={"distribution": ("multi_ggx", "ggx"), versions.OPTION: ("4_5", "5_3")},
+    options={"distribution": ("multi_ggx", "ggx"), versions.OPTION: ("4_5", "4_2", "5_3")},
     widths=("roughness", "coat_roughness", "sheen_roughness"),
     switches=("specular_tint_max_all",),
     isotropic_when=lambda q: q["anisotropic"] == 0.0,
