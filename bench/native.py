@@ -8,7 +8,8 @@ the scene with a plain emission material (its own engine shaders and the world's
 then), and the material is rendered four times: the first render includes compiling its
 shader (EEVEE waits for it in a final render: the images are alike), the next reuse it and the
 fastest of them is reported (the load of a shared machine varies). Where EEVEE logs that it
-failed to link one of the material's shaders, the table says so.
+failed to link one of the material's shaders, the table says so; an exact network that the
+builder refuses (too large for the GPU, :mod:`brdf_addon.eevee.limits`) is reported as such.
 The native material is a Diffuse plus a Multiscatter GGX Glossy BSDF
 (``brdf_addon.lab.native_nodes.diffuse_glossy``), its exact network the same native lobes
 through the EEVEE exact material; ``--stack`` times any stack's native material
@@ -70,8 +71,11 @@ def main(argv: list[str]) -> int:
             print(run.stdout[-2000:], run.stderr[-4000:], file=sys.stderr)
             return run.returncode
         results[material] = json.loads((out / f"{material}.json").read_text())
-        results[material]["linked"] = LINK_ERROR not in run.stdout + run.stderr
         r = results[material]
+        if "refused" in r:
+            print(f"{material:<12} refused: {r['refused']}", flush=True)
+            continue
+        r["linked"] = LINK_ERROR not in run.stdout + run.stderr
         print(f"{material:<12} first {r['first_s']:7.2f} s   next {r['next_s']:7.2f} s   set-up {r['setup_s']:6.2f} s"
               f"{'' if r['linked'] else '   (EEVEE logged a shader link error)'}", flush=True)
     ratio = {k: results["native"][k] / results["principled"][k] for k in ("first_s", "next_s")}
@@ -121,7 +125,13 @@ def _time_one(args: argparse.Namespace) -> int:
     elif args.material == "native":
         material = native_nodes.native_for(stack)
     else:
-        material = eevee_material.build_material(scene, stack, cache_dir=out / "cache")
+        limits = importlib.import_module(f"{PACKAGE}.brdf_addon.eevee.limits")
+        try:
+            material = eevee_material.build_material(scene, stack, cache_dir=out / "cache")
+        except limits.ShaderLimitError as e:  # the exact network does not fit the GPU: nothing to time
+            (out / f"{args.material}.json").write_text(json.dumps(
+                {"refused": str(e), "blender": bpy.app.version_string}) + "\n")
+            return 0
     setup = time.perf_counter() - start
     render_scene.assign(objects, material)
     first, *following = renders(args.material)

@@ -44,7 +44,7 @@ from ...fitting.stack import Stack
 from .. import compat
 from ..nodes import builder, lights, node_groups
 from ..nodes.frame import Frame, shading_frame, tangent_node
-from . import environment
+from . import environment, limits
 
 #: Labels of the nodes that other code (and tests) look for.
 LIGHT_LABEL = "BRDF light: {}"
@@ -52,10 +52,6 @@ SHADOW_LABEL = "BRDF shadow probe"
 GROUP_LABEL = "BRDF function"
 #: Smallest unshadowed irradiance (relative to 1 W/m^2) below which the shadow fraction is 1.
 SHADOW_FLOOR = 1e-6
-#: EEVEE keeps every unlinked value of a material's nodes (node groups once per call) in one
-#: uniform block of 64 KiB; measured on bpy 5.0.1: 4,437 such inputs take 77,472 bytes (17.5 each)
-#: and fail to link, so a material keeps below this many (with a margin).
-MAX_UNLINKED_INPUTS = 3600
 #: Custom property of the material: the area grid it was built with (:func:`build_material`).
 AREA_GRID_PROPERTY = "brdf_area_grid"
 
@@ -191,19 +187,6 @@ def _shadow_fraction(b: builder.Builder, unshadowed: bpy.types.NodeSocket,
     return b.math("ADD", b.math("MULTIPLY", lit, b.math("SUBTRACT", b.math("MINIMUM", ratio, 1.0), 1.0)), 1.0)
 
 
-def unlinked_inputs(tree: bpy.types.NodeTree) -> int:
-    """The unlinked value, vector and colour inputs of ``tree``'s nodes, a node group's counted
-    once per call: what EEVEE keeps in the material's uniform block."""
-    total = 0
-    for node in tree.nodes:
-        if node.bl_idname == "ShaderNodeGroup" and node.node_tree is not None:
-            total += unlinked_inputs(node.node_tree)
-            continue
-        total += sum(1 for socket in node.inputs
-                     if socket.enabled and not socket.is_linked and socket.type in ("VALUE", "VECTOR", "RGBA"))
-    return total
-
-
 def build_material(scene: bpy.types.Scene, stack: Stack, name: str = "BRDF (EEVEE)", tangent: str = "radial_z",
                    shadows: bool = True, cache_dir: Path | None = None,
                    area_grid: int = area_light.DEFAULT_GRID) -> bpy.types.Material:
@@ -212,21 +195,41 @@ def build_material(scene: bpy.types.Scene, stack: Stack, name: str = "BRDF (EEVE
     :func:`~brdf_addon.nodes.frame.tangent_node`); ``cache_dir`` holds prefiltered environment
     maps; ``area_grid``: area lights are evaluated at ``area_grid`` x ``area_grid`` points, or
     fewer where EEVEE's uniform block would not hold the material (each point calls the
-    stack's function once; :data:`MAX_UNLINKED_INPUTS`): the grid used is the material's
-    :data:`AREA_GRID_PROPERTY`, for the Cycles reference to use the same."""
+    stack's function once): the grid used is the material's :data:`AREA_GRID_PROPERTY`, for
+    the Cycles reference to use the same.
+
+    The network is built first in a scratch material and measured there
+    (:func:`.limits.shader_cost`); one that EEVEE could not compile raises
+    :class:`.limits.ShaderLimitError` and leaves the material ``name`` as it was."""
     has_area = any(light.data.type == "AREA" for light in lights.exact_lights(scene))
-    while True:
-        material = _build(scene, stack, name, tangent, shadows, cache_dir, area_grid)
-        if not has_area or area_grid == 1 or unlinked_inputs(material.node_tree) <= MAX_UNLINKED_INPUTS:
-            material[AREA_GRID_PROPERTY] = area_grid
-            return material
-        area_grid -= 1
-
-
-def _build(scene: bpy.types.Scene, stack: Stack, name: str, tangent: str, shadows: bool, cache_dir: Path | None,
-           area_grid: int) -> bpy.types.Material:
-    """:func:`build_material` for one area grid."""
+    scratch = bpy.data.materials.new(f"{name} (EEVEE limits)")
+    try:
+        while True:
+            _build(scratch, scene, stack, tangent, shadows, cache_dir, area_grid)
+            cost = limits.shader_cost(scratch.node_tree)
+            if not has_area or area_grid == 1 or not cost.over():
+                break
+            area_grid -= 1
+    finally:
+        group = bpy.data.node_groups.get(_group_name(scratch.name))
+        bpy.data.materials.remove(scratch)
+        if group is not None and group.users == 0:
+            bpy.data.node_groups.remove(group)
+    limits.check(cost, name, stack)
     material = bpy.data.materials.get(name) or bpy.data.materials.new(name)
+    _build(material, scene, stack, tangent, shadows, cache_dir, area_grid)
+    material[AREA_GRID_PROPERTY] = area_grid
+    return material
+
+
+def _group_name(material_name: str) -> str:
+    """The name of the stack's function group in the material ``material_name``."""
+    return f"{material_name} function"
+
+
+def _build(material: bpy.types.Material, scene: bpy.types.Scene, stack: Stack, tangent: str, shadows: bool,
+           cache_dir: Path | None, area_grid: int) -> None:
+    """:func:`build_material` into ``material`` for one area grid."""
     tree = builder.cleared(compat.material_tree(material))
     b = builder.Builder(tree)
     tangent_socket = None if stack.isotropic else tangent_node(b, tangent).outputs["Tangent"]
@@ -240,7 +243,7 @@ def _build(scene: bpy.types.Scene, stack: Stack, name: str, tangent: str, shadow
     def function_group() -> bpy.types.NodeTree:
         """The stack's function group, made once and only when something is lit by it."""
         if not groups:
-            groups.append(node_groups.build_function_group(stack, f"{name} function", node_groups.SHADER))
+            groups.append(node_groups.build_function_group(stack, _group_name(material.name), node_groups.SHADER))
         return groups[0]
 
     def response(direction) -> bpy.types.NodeSocket:
@@ -278,4 +281,3 @@ def _build(scene: bpy.types.Scene, stack: Stack, name: str, tangent: str, shadow
         b.connect(emission.inputs["Color"], total)
         b.connect(output.inputs["Surface"], emission.outputs["Emission"])
     builder.arrange(tree)
-    return material

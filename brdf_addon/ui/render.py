@@ -12,6 +12,7 @@ from bpy.props import EnumProperty
 from ...fitting.stack import StackError
 from ..cycles import osl as cycles_osl
 from ..cycles import reference as cycles_reference
+from ..eevee import limits as eevee_limits
 from ..eevee import material as eevee_material
 from ..material import convert
 from ..nodes import lights
@@ -25,7 +26,8 @@ NATIVE_OPERATOR = "brdfwb.native_material"
 class BRDFWB_OT_render_setup(MaterialOperator, bpy.types.Operator):
     """Make this material render its stack: EEVEE's exact point-light and prefiltered-HDRI
     network, or the Cycles OSL reference (shadow rays, importance-sampled world). Replaces the
-    material's nodes; its stack, source and history stay"""
+    material's nodes; its stack, source and history stay. An EEVEE network too large for the
+    GPU is refused and the material left as it was"""
 
     bl_idname = "brdfwb.render_setup"
     bl_label = "Set Up Rendering"
@@ -49,7 +51,11 @@ class BRDFWB_OT_render_setup(MaterialOperator, bpy.types.Operator):
             return {"CANCELLED"}
         scene = context.scene
         if self.engine == "EEVEE":
-            eevee_material.build_material(scene, stack, name=material.name)
+            try:
+                eevee_material.build_material(scene, stack, name=material.name)
+            except eevee_limits.ShaderLimitError as e:
+                self.report({"ERROR"}, str(e))
+                return {"CANCELLED"}
         else:
             cycles_reference.stack_material(scene, stack, name=material.name)
             if scene.render.engine == "CYCLES":  # the reference is an OSL shader

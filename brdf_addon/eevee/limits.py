@@ -1,0 +1,135 @@
+"""What an EEVEE material's node network costs the GPU, counted before any material is touched.
+
+EEVEE compiles a material's nodes (node groups inlined, so a group counts once per call) into
+one fragment shader, and two of the GPU's limits bind the exact material's large networks
+(docs/rendering.md, "Limits"; numbers measured there):
+
+- **The node tree's uniform block.** Every unlinked float, vector and colour input of a node
+  whose value is shown becomes one member of the ``_node_tree`` uniform block (Blender's
+  ``gpu_node_graph.cc``, ``gpu_uniformbuffer_link``: a node's inputs are passed to its GPU
+  function whether its operation uses them or not, so a Math node's hidden third input counts
+  too); a group call's unlinked inputs become value nodes, one member each
+  (``ntree_shader_groups_expand_inputs``), and the material's Cryptomatte hash is one more
+  float. The block is laid out std140, largest first, a float packed behind each vec3
+  (``gpu_uniform_buffer.cc``): 16 bytes per colour or vector, 4 per float left over, rounded
+  up to 16. That count falls short of the size Blender 5.3.1 reports for the real networks,
+  by an amount that follows the Vector Math and Separate XYZ nodes (not found in the source):
+  fitted to three of the exact material's networks that do not link (:data:`MEASURED_EXTRA`),
+  the estimate is within 0.15 % of all three and of the size a fourth needs. OpenGL drivers
+  give a uniform block 64 KiB (``GL_MAX_UNIFORM_BLOCK_SIZE``: llvmpipe, NVIDIA, AMD and Intel
+  alike); past it the shader does not link.
+- **Samplers.** Each distinct (image, interpolation, extension) that the network reads is one
+  sampler (``gpu_node_graph_add_texture``), beside the samplers of EEVEE's own (shadow maps,
+  light probes, look-up tables) in the same shader; together they must fit the GPU's
+  fragment-shader texture units (``gpu.capabilities.max_textures_frag_get``).
+
+A material that fails either renders in EEVEE's error colour, with the reason only in the
+console, so :func:`check` refuses it with the reason instead.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass
+
+import bpy
+
+from ...fitting.stack import Stack
+
+#: ``GL_MAX_UNIFORM_BLOCK_SIZE`` of the drivers Blender supports (bytes).
+UNIFORM_BLOCK_BYTES = 65536
+#: Samplers of EEVEE's own in a material's deferred surface shader (measured, module docs).
+EEVEE_SAMPLERS = 12
+#: Fragment-shader texture units where ``gpu.capabilities`` cannot be asked (no GPU context):
+#: llvmpipe's, the smallest of the drivers measured.
+DEFAULT_TEXTURE_UNITS = 32
+#: Bytes per node of these types beyond the count of their inputs, fitted to the sizes Blender
+#: 5.3.1 reports (docs/rendering.md, "Limits": residuals of at most 96 bytes).
+MEASURED_EXTRA = {"ShaderNodeVectorMath": 24, "ShaderNodeSeparateXYZ": 34}
+#: Bytes an estimate may be short by (the fit's residuals, rounded up).
+ESTIMATE_MARGIN = 128
+#: std140 size (bytes) of one uniform of each socket type that becomes one.
+_SLOT = {"RGBA": 16, "VECTOR": 16, "VALUE": 4}
+#: Nodes that do not reach the shader themselves.
+_NOT_COMPILED = {"NodeGroupInput", "NodeGroupOutput", "NodeReroute", "NodeFrame"}
+_IMAGE_NODES = {"ShaderNodeTexImage", "ShaderNodeTexEnvironment"}
+
+
+class ShaderLimitError(ValueError):
+    """A material whose EEVEE shader would exceed one of the GPU's limits."""
+
+
+@dataclass(frozen=True)
+class ShaderCost:
+    """What a node network asks of EEVEE: the bytes of its uniform block and its samplers."""
+
+    uniform_bytes: int
+    samplers: int
+
+    def over(self, texture_units: int | None = None) -> list[str]:
+        """The limits this network exceeds, each as a sentence (none: it compiles)."""
+        units = texture_units or texture_units_available()
+        reasons = []
+        if self.uniform_bytes + ESTIMATE_MARGIN > UNIFORM_BLOCK_BYTES:
+            reasons.append(f"its node values need a uniform block of about {self.uniform_bytes:,} bytes, "
+                           f"more than the GPU's {UNIFORM_BLOCK_BYTES:,}")
+        if self.samplers + EEVEE_SAMPLERS > units:
+            reasons.append(f"it reads {self.samplers} images, and with EEVEE's own {EEVEE_SAMPLERS} that is "
+                           f"more than the GPU's {units} texture units")
+        return reasons
+
+
+def texture_units_available() -> int:
+    """The fragment shader's texture units of the running GPU, where Blender can tell."""
+    try:
+        import gpu
+
+        return gpu.capabilities.max_textures_frag_get()
+    except (ImportError, SystemError, RuntimeError):  # no GPU context (background, before a render)
+        return DEFAULT_TEXTURE_UNITS
+
+
+def shader_cost(tree: bpy.types.NodeTree) -> ShaderCost:
+    """The :class:`ShaderCost` of ``tree``'s nodes (module docs)."""
+    uniforms: Counter[str] = Counter()
+    images: set[tuple] = set()
+    _count(tree, uniforms, images)
+    floats = uniforms["VALUE"] + 1  # + the Cryptomatte hash
+    vec3 = uniforms["VECTOR"]
+    size = 16 * (uniforms["RGBA"] + vec3) + 4 * max(floats - vec3, 0)
+    return ShaderCost(16 * math.ceil((size + uniforms["extra"]) / 16), len(images))
+
+
+def _count(tree: bpy.types.NodeTree, uniforms: Counter, images: set) -> None:
+    for node in tree.nodes:
+        if node.mute or node.bl_idname in _NOT_COMPILED:
+            continue
+        uniforms["extra"] += MEASURED_EXTRA.get(node.bl_idname, 0)
+        if node.bl_idname == "ShaderNodeGroup" and node.node_tree is not None:
+            _count(node.node_tree, uniforms, images)
+        if node.bl_idname in _IMAGE_NODES and node.image is not None:
+            images.add((node.image.name, node.interpolation, node.extension))
+        for socket in node.inputs:
+            if socket.type in _SLOT and not socket.is_linked and not socket.hide_value:
+                uniforms[socket.type] += 1
+
+
+def describe_stack(stack: Stack) -> str:
+    """The stack in a few words: its representation, channels and lobes."""
+    lobes = stack.lobes if stack.representation == "linear" else stack.lobes[0]
+    names = " + ".join(lobe.type + (f" ({lobe.options['distribution']})" if "distribution" in lobe.options else "")
+                       for lobe in lobes)
+    return f"the {stack.representation} {stack.channels}-channel stack {names}"
+
+
+def check(cost: ShaderCost, material_name: str, stack: Stack) -> None:
+    """Raise :class:`ShaderLimitError` naming the material, the stack and each limit exceeded,
+    if ``cost`` does not fit the GPU."""
+    reasons = cost.over()
+    if reasons:
+        raise ShaderLimitError(
+            f"{material_name!r} was left as it is: EEVEE cannot compile the exact material of "
+            f"{describe_stack(stack)} in this scene: {'; '.join(reasons)}. Use Native Material to render "
+            "it in EEVEE (Blender's own BSDF nodes, any number of lights), or light it with fewer lights "
+            "or without the world image")
