@@ -202,6 +202,7 @@ def build_material(scene: bpy.types.Scene, stack: Stack, name: str = "BRDF (EEVE
     (:func:`.limits.shader_cost`); one that EEVEE could not compile raises
     :class:`.limits.ShaderLimitError` and leaves the material ``name`` as it was."""
     has_area = any(light.data.type == "AREA" for light in lights.exact_lights(scene))
+    groups = set(bpy.data.node_groups)
     scratch = bpy.data.materials.new(f"{name} (EEVEE limits)")
     try:
         while True:
@@ -211,10 +212,10 @@ def build_material(scene: bpy.types.Scene, stack: Stack, name: str = "BRDF (EEVE
                 break
             area_grid -= 1
     finally:
-        group = bpy.data.node_groups.get(_group_name(scratch.name))
         bpy.data.materials.remove(scratch)
-        if group is not None and group.users == 0:
-            bpy.data.node_groups.remove(group)
+        for group in set(bpy.data.node_groups) - groups:  # the scratch's function and field groups
+            if group.users == 0:
+                bpy.data.node_groups.remove(group)
     limits.check(cost, name, stack)
     material = bpy.data.materials.get(name) or bpy.data.materials.new(name)
     _build(material, scene, stack, tangent, shadows, cache_dir, area_grid)
