@@ -19,9 +19,10 @@ one fragment shader, and two of the GPU's limits bind the exact material's large
   give a uniform block 64 KiB (``GL_MAX_UNIFORM_BLOCK_SIZE``: llvmpipe, NVIDIA, AMD and Intel
   alike); past it the shader does not link.
 - **Samplers.** Each distinct (image, interpolation, extension) that the network reads is one
-  sampler (``gpu_node_graph_add_texture``), beside the samplers of EEVEE's own (shadow maps,
-  light probes, look-up tables) in the same shader; together they must fit the GPU's
-  fragment-shader texture units (``gpu.capabilities.max_textures_frag_get``).
+  sampler (``gpu_node_graph_add_texture``), beside EEVEE's own in the same shader; together
+  they must fit the GPU's fragment-shader texture units
+  (``gpu.capabilities.max_textures_frag_get``). Measured on 5.3.1, llvmpipe (32 units): 30
+  images link, 31 do not, and EEVEE says "uses too many samplers. (33/32)", so its own are 2.
 
 A material that fails either renders in EEVEE's error colour, with the reason only in the
 console, so :func:`check` refuses it with the reason instead.
@@ -40,7 +41,7 @@ from ...fitting.stack import Stack
 #: ``GL_MAX_UNIFORM_BLOCK_SIZE`` of the drivers Blender supports (bytes).
 UNIFORM_BLOCK_BYTES = 65536
 #: Samplers of EEVEE's own in a material's deferred surface shader (measured, module docs).
-EEVEE_SAMPLERS = 12
+EEVEE_SAMPLERS = 2
 #: Fragment-shader texture units where ``gpu.capabilities`` cannot be asked (no GPU context):
 #: llvmpipe's, the smallest of the drivers measured.
 DEFAULT_TEXTURE_UNITS = 32

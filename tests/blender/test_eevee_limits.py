@@ -96,3 +96,37 @@ def test_set_up_rendering_refuses_what_eevee_cannot_compile_and_keeps_the_materi
     assert sorted(node.name for node in material.node_tree.nodes) == nodes
     assert len(material.node_tree.animation_data.drivers) == drivers  # the lights still drive it
     assert set(bpy.data.materials.keys()) == materials and set(bpy.data.node_groups.keys()) == groups
+
+
+@pytest.mark.parametrize(("images", "links"), [(30, True), (31, False)])
+def test_the_sampler_count_puts_the_limit_where_eevee_does(wb, tmp_path, capfd, images, links):
+    """A network reading ``images`` distinct images (EEVEE's limit, on llvmpipe's 32 texture
+    units, is 30 beside its own two)."""
+    limits = module("brdf_addon.eevee.limits")
+    render_scene = module("brdf_addon.lab.render_scene")
+    scene = bpy.context.scene
+    objects = render_scene.comparison_scene(scene, "sphere", "point", SIZE, None)
+    render_scene.use_eevee(scene, 1)
+    material = bpy.data.materials.new(f"{images} images")
+    tree = module("brdf_addon.compat").material_tree(material)
+    tree.nodes.clear()
+    position = tree.nodes.new("ShaderNodeNewGeometry").outputs["Position"]
+    total = position
+    for k in range(images):
+        read = tree.nodes.new("ShaderNodeTexImage")
+        read.image = bpy.data.images.new(f"limits {images} {k}", 2, 2, float_buffer=True)
+        tree.links.new(position, read.inputs["Vector"])
+        add = tree.nodes.new("ShaderNodeVectorMath")
+        tree.links.new(read.outputs["Color"], add.inputs[0])
+        tree.links.new(total, add.inputs[1])
+        total = add.outputs[0]
+    emission = tree.nodes.new("ShaderNodeEmission")
+    tree.links.new(total, emission.inputs["Color"])
+    tree.links.new(emission.outputs[0], tree.nodes.new("ShaderNodeOutputMaterial").inputs["Surface"])
+    render_scene.assign(objects, material)
+    capfd.readouterr()
+    render_scene.render(scene, tmp_path / "samplers.exr")
+    log = "".join(capfd.readouterr())
+    units = limits.texture_units_available()  # asked after a render: EEVEE has made the GPU context
+    assert ("too many samplers" not in log) == links
+    assert bool(limits.shader_cost(tree).over(units)) == (not links)
