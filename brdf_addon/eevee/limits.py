@@ -15,7 +15,8 @@ one fragment shader, and two of the GPU's limits bind the exact material's large
   up to 16. That count falls short of the size Blender 5.3.1 reports for the real networks,
   by an amount that follows the Vector Math and Separate XYZ nodes (not found in the source):
   fitted to three of the exact material's networks that do not link (:data:`MEASURED_EXTRA`),
-  the estimate is within 0.15 % of all three and of the size a fourth needs. OpenGL drivers
+  the estimate is within 0.1 % of all three and of a fourth; 5.0.1 needs 1.3 % more
+  (:func:`estimate_margin`). OpenGL drivers
   give a uniform block 64 KiB (``GL_MAX_UNIFORM_BLOCK_SIZE``: llvmpipe, NVIDIA, AMD and Intel
   alike); past it the shader does not link.
 - **Samplers.** Each distinct (image, interpolation, extension) that the network reads is one
@@ -48,8 +49,13 @@ DEFAULT_TEXTURE_UNITS = 32
 #: Bytes per node of these types beyond the count of their inputs, fitted to the sizes Blender
 #: 5.3.1 reports (docs/rendering.md, "Limits": residuals of at most 96 bytes).
 MEASURED_EXTRA = {"ShaderNodeVectorMath": 24, "ShaderNodeSeparateXYZ": 34}
-#: Bytes an estimate may be short by (the fit's residuals, rounded up).
+#: The release whose networks :data:`MEASURED_EXTRA` was fitted to.
+FITTED_RELEASE = (5, 3)
+#: Bytes an estimate may be short by there (the fit's residuals, rounded up), and the fraction
+#: elsewhere: on 5.0.1 the same networks need 1.3 % more than the estimate (14 and 15 lights:
+#: 66,160 and 70,864 bytes against 65,328 and 69,952).
 ESTIMATE_MARGIN = 128
+OTHER_RELEASE_MARGIN = 0.02
 #: std140 size (bytes) of one uniform of each socket type that becomes one.
 _SLOT = {"RGBA": 16, "VECTOR": 16, "VALUE": 4}
 #: Nodes that do not reach the shader themselves.
@@ -72,13 +78,20 @@ class ShaderCost:
         """The limits this network exceeds, each as a sentence (none: it compiles)."""
         units = texture_units or texture_units_available()
         reasons = []
-        if self.uniform_bytes + ESTIMATE_MARGIN > UNIFORM_BLOCK_BYTES:
+        if self.uniform_bytes + estimate_margin(self.uniform_bytes) > UNIFORM_BLOCK_BYTES:
             reasons.append(f"its node values need a uniform block of about {self.uniform_bytes:,} bytes, "
                            f"more than the GPU's {UNIFORM_BLOCK_BYTES:,}")
         if self.samplers + EEVEE_SAMPLERS > units:
             reasons.append(f"it reads {self.samplers} images, and with EEVEE's own {EEVEE_SAMPLERS} that is "
                            f"more than the GPU's {units} texture units")
         return reasons
+
+
+def estimate_margin(uniform_bytes: int) -> int:
+    """Bytes by which an estimate of ``uniform_bytes`` may fall short in the running release."""
+    if tuple(bpy.app.version[:2]) == FITTED_RELEASE:
+        return ESTIMATE_MARGIN
+    return math.ceil(OTHER_RELEASE_MARGIN * uniform_bytes)
 
 
 def texture_units_available() -> int:

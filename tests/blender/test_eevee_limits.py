@@ -5,9 +5,9 @@ albedo tables read as images), on the sphere-on-plinth. Each point light calls t
 function once, so the lights step the network's uniform block past EEVEE's 64 KiB: the renders
 show where EEVEE stops linking the shader (the object in its error colour, magenta, and the
 size in the console), and :func:`brdf_addon.eevee.limits.shader_cost` must put the limit
-between the same two networks and name within 0.5 % the size EEVEE reports. Measured on
-llvmpipe, 5.3.1 (docs/rendering.md, "Limits"): 12 and 14 lights link, 15 and 16 do not
-(16 lights: 74,672 bytes). The sky with its prefiltered maps and occlusion alone needs
+between the same two networks and name within 0.5 % (2 % outside 5.3, whose networks it was
+fitted to) the size EEVEE reports. Measured on llvmpipe (docs/rendering.md, "Limits"): in
+5.3.1 12 and 14 lights link, 15 and 16 do not (16 lights: 74,672 bytes); in 5.0.1 14 do not. The sky with its prefiltered maps and occlusion alone needs
 76,736 bytes; Set Up Rendering refuses it and leaves the material as it was.
 """
 
@@ -25,7 +25,7 @@ from tests.blender.render_harness import module
 
 SIZE = 8
 #: Blender's console line for a uniform block that does not fit.
-TOO_BIG = re.compile(r"Uniform block _node_tree too big \((\d+)/65536\)")
+TOO_BIG = re.compile(r"Uniform block _?node_tree too big \((\d+)/65536\)")
 ERROR_COLOUR = (1.0, 0.0, 1.0)
 
 
@@ -40,7 +40,7 @@ def sky(tmp_path_factory):
     return module("fitting.render.assets").write_sky(tmp_path_factory.mktemp("limits") / "sky.exr")
 
 
-def _scene(lighting: str, lights: int, sky):
+def _scene(lighting: str, lights: int, sky=None):
     """The plinth under ``lighting`` plus point lights up to ``lights`` in all."""
     render_scene = module("brdf_addon.lab.render_scene")
     scene = bpy.context.scene
@@ -55,11 +55,15 @@ def _stack():
     return module("brdf_addon.lab.native_nodes").diffuse_glossy()
 
 
-@pytest.mark.parametrize(("lights", "links"), [(14, True), (15, False)])
-def test_the_estimate_puts_the_limit_where_eevee_does(wb, sky, tmp_path, capfd, monkeypatch, lights, links):
+#: The most point lights whose network links: 14 in 5.3.1, 13 in 5.0.1 (14 need 66,160 bytes there).
+MOST_LIGHTS = 14 if bpy.app.version >= (5, 3, 0) else 13
+
+
+@pytest.mark.parametrize(("lights", "links"), [(MOST_LIGHTS, True), (MOST_LIGHTS + 1, False)])
+def test_the_estimate_puts_the_limit_where_eevee_does(wb, tmp_path, capfd, monkeypatch, lights, links):
     limits = module("brdf_addon.eevee.limits")
     render_scene = module("brdf_addon.lab.render_scene")
-    scene, objects = _scene("point", lights, sky)
+    scene, objects = _scene("point", lights)
     render_scene.use_eevee(scene, 1)
     # Build even what the builder refuses, to see what EEVEE makes of it.
     monkeypatch.setattr(limits, "UNIFORM_BLOCK_BYTES", 2**30)
@@ -75,7 +79,8 @@ def test_the_estimate_puts_the_limit_where_eevee_does(wb, sky, tmp_path, capfd, 
     assert failed == (not links) == bool(TOO_BIG.search(log))
     assert bool(limits.ShaderCost(cost.uniform_bytes, 0).over(texture_units=10**6)) == (not links)
     if not links:
-        assert cost.uniform_bytes == pytest.approx(int(TOO_BIG.search(log).group(1)), rel=0.005)
+        reported = int(TOO_BIG.search(log).group(1))
+        assert cost.uniform_bytes == pytest.approx(reported, rel=0.005 if bpy.app.version >= (5, 3, 0) else 0.02)
 
 
 def test_set_up_rendering_refuses_what_eevee_cannot_compile_and_keeps_the_material(wb, sky):
