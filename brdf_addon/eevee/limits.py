@@ -16,14 +16,15 @@ one fragment shader, and two of the GPU's limits bind the exact material's large
   by an amount that follows the Vector Math and Separate XYZ nodes (not found in the source):
   fitted to three of the exact material's networks that do not link (:data:`MEASURED_EXTRA`),
   the estimate is within 0.1 % of all three and of a fourth; 5.0.1 needs 1.3 % more
-  (:func:`estimate_margin`). OpenGL drivers
-  give a uniform block 64 KiB (``GL_MAX_UNIFORM_BLOCK_SIZE``: llvmpipe, NVIDIA, AMD and Intel
-  alike); past it the shader does not link.
+  (:func:`estimate_margin`). A uniform block may hold 64 KiB (``GL_MAX_UNIFORM_BLOCK_SIZE`` of
+  llvmpipe, and of the usual desktop drivers, not measured here); past it the shader does not
+  link.
 - **Samplers.** Each distinct (image, interpolation, extension) that the network reads is one
   sampler (``gpu_node_graph_add_texture``), beside EEVEE's own in the same shader; together
   they must fit the GPU's fragment-shader texture units
-  (``gpu.capabilities.max_textures_frag_get``). Measured on 5.3.1, llvmpipe (32 units): 30
-  images link, 31 do not, and EEVEE says "uses too many samplers. (33/32)", so its own are 2.
+  (``gpu.capabilities.max_textures_frag_get``). Measured on llvmpipe (32 units): in 5.3.1 30
+  images link, 31 do not, and EEVEE says "uses too many samplers. (33/32)", so its own are 2;
+  in 5.0.1 32 link and 33 do not ("Too many fragment shader texture samplers"): none.
 
 A material that fails either renders in EEVEE's error colour, with the reason only in the
 console, so :func:`check` refuses it with the reason instead.
@@ -39,10 +40,11 @@ import bpy
 
 from ...fitting.stack import Stack
 
-#: ``GL_MAX_UNIFORM_BLOCK_SIZE`` of the drivers Blender supports (bytes).
+#: ``GL_MAX_UNIFORM_BLOCK_SIZE`` (bytes) of llvmpipe and the usual desktop drivers.
 UNIFORM_BLOCK_BYTES = 65536
-#: Samplers of EEVEE's own in a material's deferred surface shader (measured, module docs).
-EEVEE_SAMPLERS = 2
+#: Samplers of EEVEE's own in a material's deferred surface shader, by release (measured, module
+#: docs); releases not measured are taken to have as many as 5.3.
+EEVEE_SAMPLERS = {(5, 0): 0, (5, 3): 2}
 #: Fragment-shader texture units where ``gpu.capabilities`` cannot be asked (no GPU context):
 #: llvmpipe's, the smallest of the drivers measured.
 DEFAULT_TEXTURE_UNITS = 32
@@ -56,8 +58,8 @@ FITTED_RELEASE = (5, 3)
 #: 66,160 and 70,864 bytes against 65,328 and 69,952).
 ESTIMATE_MARGIN = 128
 OTHER_RELEASE_MARGIN = 0.02
-#: std140 size (bytes) of one uniform of each socket type that becomes one.
-_SLOT = {"RGBA": 16, "VECTOR": 16, "VALUE": 4}
+#: Socket types whose unlinked value is a uniform.
+_UNIFORM_TYPES = {"RGBA", "VECTOR", "VALUE"}
 #: Nodes that do not reach the shader themselves.
 _NOT_COMPILED = {"NodeGroupInput", "NodeGroupOutput", "NodeReroute", "NodeFrame"}
 _IMAGE_NODES = {"ShaderNodeTexImage", "ShaderNodeTexEnvironment"}
@@ -81,10 +83,16 @@ class ShaderCost:
         if self.uniform_bytes + estimate_margin(self.uniform_bytes) > UNIFORM_BLOCK_BYTES:
             reasons.append(f"its node values need a uniform block of about {self.uniform_bytes:,} bytes, "
                            f"more than the GPU's {UNIFORM_BLOCK_BYTES:,}")
-        if self.samplers + EEVEE_SAMPLERS > units:
-            reasons.append(f"it reads {self.samplers} images, and with EEVEE's own {EEVEE_SAMPLERS} that is "
+        own = eevee_samplers()
+        if self.samplers + own > units:
+            reasons.append(f"it reads {self.samplers} images, and with EEVEE's own {own} that is "
                            f"more than the GPU's {units} texture units")
         return reasons
+
+
+def eevee_samplers() -> int:
+    """The samplers of EEVEE's own in a material's shader in the running release."""
+    return EEVEE_SAMPLERS.get(tuple(bpy.app.version[:2]), EEVEE_SAMPLERS[FITTED_RELEASE])
 
 
 def estimate_margin(uniform_bytes: int) -> int:
@@ -125,7 +133,7 @@ def _count(tree: bpy.types.NodeTree, uniforms: Counter, images: set) -> None:
         if node.bl_idname in _IMAGE_NODES and node.image is not None:
             images.add((node.image.name, node.interpolation, node.extension))
         for socket in node.inputs:
-            if socket.type in _SLOT and not socket.is_linked and not socket.hide_value:
+            if socket.type in _UNIFORM_TYPES and not socket.is_linked and not socket.hide_value:
                 uniforms[socket.type] += 1
 
 

@@ -103,10 +103,14 @@ def test_set_up_rendering_refuses_what_eevee_cannot_compile_and_keeps_the_materi
     assert set(bpy.data.materials.keys()) == materials and set(bpy.data.node_groups.keys()) == groups
 
 
-@pytest.mark.parametrize(("images", "links"), [(30, True), (31, False)])
+#: The most distinct images a network may read on llvmpipe's 32 texture units: 30 beside EEVEE's
+#: own two in 5.3.1, all 32 in 5.0.1.
+MOST_IMAGES = 30 if bpy.app.version >= (5, 3, 0) else 32
+
+
+@pytest.mark.parametrize(("images", "links"), [(MOST_IMAGES, True), (MOST_IMAGES + 1, False)])
 def test_the_sampler_count_puts_the_limit_where_eevee_does(wb, tmp_path, capfd, images, links):
-    """A network reading ``images`` distinct images (EEVEE's limit, on llvmpipe's 32 texture
-    units, is 30 beside its own two)."""
+    """A network reading ``images`` distinct images and nothing else."""
     limits = module("brdf_addon.eevee.limits")
     render_scene = module("brdf_addon.lab.render_scene")
     scene = bpy.context.scene
