@@ -66,6 +66,9 @@ POLISH_SAMPLES = 100000
 #: The polish stops when the Gauss-Newton step predicts a relative decrease of the cost below
 #: this (the cost is the metric itself for l2, cosine_l2 and log, its square for ngan).
 POLISH_PTOL = 1e-4
+#: The fit on the automatic subset stops when the Gauss-Newton step predicts a relative decrease
+#: of its cost below this: the polish takes over from there.
+SUBSET_PTOL = 1e-4
 #: Iterations the polish may take at most.
 POLISH_ITERATIONS = 20
 
@@ -249,8 +252,11 @@ def fit(
                                   x0=x0, scales0=scales0)
     else:
         joint = optimizer == "lm-joint" or (optimizer == "baseline" and not problem.linear)
+        # Before a polish the subset's optimum need not be reached closely: the polish moves on
+        # from wherever it is, on samples that decide the result better (bench/README.md).
         x, scales, lm = problem.local_fit(x0, max_iterations, report, joint=joint, scales0=scales0,
-                                          finite_differences=optimizer == "baseline")
+                                          finite_differences=optimizer == "baseline",
+                                          ptol=SUBSET_PTOL if polish else 0.0)
 
     if lm.status == "failed" and not np.isfinite(lm.cost):
         raise FitError(f"fit of {source.name!r} failed: {lm.message}")
