@@ -29,7 +29,7 @@ import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, lru_cache
 
 import numpy as np
 
@@ -45,6 +45,9 @@ LEVELS = 8
 MAX_CANDIDATES = 160
 #: Iterations of each polishing LM run on the screening subset.
 POLISH_ITERATIONS = 10
+#: A polishing run stops once the Gauss-Newton step predicts a relative decrease below this: the
+#: runs only rank the starts, and the fit goes on from the best.
+POLISH_PTOL = 1e-3
 #: Samples the data's peak width is measured on.
 WIDTH_SAMPLES = 20000
 #: Each further specular lobe of a data-driven start is this much wider than the previous.
@@ -115,7 +118,8 @@ def choose_start(problem, x0: np.ndarray, count: int, check: Callable[[], None] 
             return Start(best_x, None, note)
         best_scales = None
         for x in starts:
-            xs, scales, lm = sub.local_fit(x, POLISH_ITERATIONS, progress=(lambda i, c: check()) if check else None)
+            xs, scales, lm = sub.local_fit(x, POLISH_ITERATIONS, progress=(lambda i, c: check()) if check else None,
+                                           ptol=POLISH_PTOL)
             if lm.status == "cancelled":
                 raise Cancelled
             if lm.cost < best_cost:
@@ -258,16 +262,24 @@ def _matching_level(model, x0: np.ndarray, k: int, params: list[int], target: fl
 def _width_table(model, x0: np.ndarray, k: int, params: list[int]) -> list[tuple[float, float]]:
     """(value in log space, half width) of lobe k with its ``params`` set to that value."""
     lo, hi = model.bounds()
-    theta_h, dirs = _lobe_width_dirs()
     lobe = model.lobes[k]
     table = []
     for fraction in np.linspace(0.02, 0.98, 33):
         x = x0.copy()
         x[params] = lo[params] + fraction * (hi[params] - lo[params])
-        curve = lobe_value(lobe.type, model.params(x)[k], dirs, lobe.options)
-        if not np.all(np.isfinite(curve)):
-            continue
-        width = _curve_half_width(theta_h, curve, float(np.percentile(curve[theta_h > AWAY_THETA_H], 25)))
+        width = _lobe_half_width(lobe.type, lobe.options_key, tuple(model.params(x)[k].items()))
         if width is not None:
             table.append((float(x[params[0]]), width))
     return table
+
+
+@lru_cache(maxsize=4096)
+def _lobe_half_width(type_id: str, options: tuple[tuple[str, str], ...], params: tuple[tuple[str, float], ...]
+                     ) -> float | None:
+    """The half width of one lobe's peak (:func:`_curve_half_width` on :func:`_lobe_width_dirs`),
+    or None; kept for the process, since every fit of a model string measures the same lobes."""
+    theta_h, dirs = _lobe_width_dirs()
+    curve = lobe_value(type_id, dict(params), dirs, dict(options))
+    if not np.all(np.isfinite(curve)):
+        return None
+    return _curve_half_width(theta_h, curve, float(np.percentile(curve[theta_h > AWAY_THETA_H], 25)))
