@@ -130,15 +130,7 @@ class Problem:
         self.model, self.metric = model, metric
         self.linear = metric in metrics.LINEAR_METRICS
         if sqrt_w is None:
-            if self.linear:
-                w = metrics.weighting(metric, samples)
-                sqrt_w = np.sqrt(w.weights * w.scale)
-            else:
-                sqrt_w = np.sqrt(metrics.log_residual_weights(samples))
-            keep = sqrt_w > 0
-            if not keep.all():
-                samples = SampleSet(samples.wi[keep], samples.wo[keep], samples.values[keep], samples.weights[keep])
-                sqrt_w = sqrt_w[keep]
+            samples, sqrt_w = _weighted(samples, metric)
         self.samples, self.sqrt_w = samples, sqrt_w
         self.dirs = samples.directions  # shared with the error report when it is the same set
         self.cos_i = samples.wi[:, 2]
@@ -361,6 +353,26 @@ class Problem:
                                  progress=progress, speculative_jacobian=not finite_differences, ptol=ptol)
         x, scales = self.split(lm.x)
         return x, scales, lm
+
+
+def _weighted(samples: SampleSet, metric: str) -> tuple[SampleSet, np.ndarray]:
+    """The samples ``metric`` gives weight and the square roots of their residual weights,
+    made once per sample set and metric (kept in its memo, with the kept set's own memo: its
+    directions), since every fit of a source on one subset asks for the same."""
+    key = ("weighted", metric)
+    if key not in samples.memo:
+        if metric in metrics.LINEAR_METRICS:
+            w = metrics.weighting(metric, samples)
+            sqrt_w = np.sqrt(w.weights * w.scale)
+        else:
+            sqrt_w = np.sqrt(metrics.log_residual_weights(samples))
+        kept = samples
+        keep = sqrt_w > 0
+        if not keep.all():
+            kept = SampleSet(samples.wi[keep], samples.wo[keep], samples.values[keep], samples.weights[keep])
+            sqrt_w = sqrt_w[keep]
+        samples.memo[key] = (kept, sqrt_w)
+    return samples.memo[key]
 
 
 def forward_differences(fun, upper: np.ndarray):
