@@ -15,7 +15,6 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor
 from functools import cache
 from pathlib import Path
 
@@ -47,6 +46,10 @@ def _record(name: str) -> tuple[str, dict]:
 def update(path: Path = TABLE, workers: int | None = None,
            progress: Callable[[int, int], None] | None = None) -> int:
     """Compute every available preset's maximum albedo and write the table; the number written."""
+    # Imported here: multiprocessing's import is a tenth of a second of every command's start
+    # (the CLI loads this module), and only this recomputation needs it.
+    from concurrent.futures import ProcessPoolExecutor
+
     names = [p.name for p in presets() if p.available]
     workers = workers or max(1, min(4, os.cpu_count() or 1))
     records = {}
