@@ -197,8 +197,11 @@ class MerlSource(Source):
         self._init(table, valid, name, interpolation, file, *_resolve_positions(table, valid, positions))
 
     def _init(self, table: np.ndarray, valid: np.ndarray, name: str, interpolation: str,
-              file: FileReference | None, positions: str, detection: PositionsDetection | None) -> None:
+              file: FileReference | None, positions: str, detection: PositionsDetection | None,
+              sha256: str | None = None) -> None:
         self._table, self._valid = table, valid
+        #: The sha256 of the bytes the table was read from, None for a table made in memory.
+        self._sha256 = sha256
         self.name, self.interpolation, self._file = name, interpolation, file
         #: The convention the table is read with, and the detection it came from (None: given).
         self.positions, self.detection = positions, detection
@@ -212,7 +215,7 @@ class MerlSource(Source):
         _check_interpolation(self.name, interpolation)
         other = object.__new__(MerlSource)
         other._init(self._table, self._valid, self.name, interpolation, self._file, self.positions,
-                    self.detection)
+                    self.detection, self._sha256)
         return other
 
     @property
@@ -294,7 +297,12 @@ class MerlSource(Source):
         cos(theta_i) cos(theta_o) to within 0.02 %."""
         everything = self._everything() if self._everything is not None else None
         if everything is None:
-            everything = self._all_samples()
+            key = (self._sha256, self.positions) if self._sha256 else None
+            everything = _SAMPLE_SETS.get(key) if key else None
+            if everything is None:
+                everything = self._all_samples()
+                if key:
+                    _SAMPLE_SETS[key] = everything
             self._everything = weakref.ref(everything)
         return systematic_subset(everything, count, seed)
 
@@ -339,12 +347,28 @@ def _check_positions(name: str, positions: str) -> None:
         raise SourceError(f"{name}: unknown entry positions {positions!r} (known: {', '.join(POSITIONS)})")
 
 
-def _resolve_positions(table: np.ndarray, valid: np.ndarray, positions: str
+#: Detections by the sha256 of the file read (the last DETECTIONS_KEPT): a table loaded again in
+#: one process (a refit from the panel, a script's loop over fits) is not examined again.
+_DETECTIONS: dict[str, PositionsDetection] = {}
+DETECTIONS_KEPT = 8
+#: Sets of all samples by (sha256, positions) while some source or fit holds them: sources of
+#: one file share theirs, and with it what fits derived from it (its memo).
+_SAMPLE_SETS: weakref.WeakValueDictionary[tuple[str, str], SampleSet] = weakref.WeakValueDictionary()
+
+
+def _resolve_positions(table: np.ndarray, valid: np.ndarray, positions: str, sha256: str | None = None
                        ) -> tuple[str, PositionsDetection | None]:
-    """(the convention to read with, the detection it came from or None when it was given)."""
+    """(the convention to read with, the detection it came from or None when it was given);
+    ``sha256``: the file's, whose detection is made once."""
     if positions != "auto":
         return positions, None
-    detection = detect_positions(table, valid)
+    detection = _DETECTIONS.get(sha256) if sha256 else None
+    if detection is None:
+        detection = detect_positions(table, valid)
+        if sha256:
+            if len(_DETECTIONS) >= DETECTIONS_KEPT:
+                del _DETECTIONS[next(iter(_DETECTIONS))]
+            _DETECTIONS[sha256] = detection
     return detection.choice(), detection
 
 
@@ -459,9 +483,9 @@ def load(path: str | os.PathLike, interpolation: str = "linear", positions: str 
     valid = np.all(table >= 0.0, axis=1)
     table[~valid] = 0.0
     source = object.__new__(MerlSource)
-    source._init(table, valid, os.path.basename(name), interpolation,
-                 FileReference("merl", path, digest.hexdigest()),
-                 *_resolve_positions(table, valid, positions))
+    sha256 = digest.hexdigest()
+    source._init(table, valid, os.path.basename(name), interpolation, FileReference("merl", path, sha256),
+                 *_resolve_positions(table, valid, positions, sha256), sha256=sha256)
     return source
 
 

@@ -235,3 +235,19 @@ def test_the_fit_report_and_stack_file_record_the_positions(files, capsys):
          "-o", out, "--report", report, "--merl-positions", "corners")
     doc = json.loads(report.read_text())
     assert doc["source"]["positions"] == "corners" and doc["source"]["positions_from"] == "given"
+
+
+def test_a_table_read_again_is_not_examined_again(files, monkeypatch):
+    """The detection is made once per file (by its sha256), and sources of one file share their
+    samples while one of them holds them; another file's are its own."""
+    monkeypatch.setattr(merl, "_DETECTIONS", {})  # as in a fresh process
+    first = merl.load(files["centres"])
+    held = first.samples()
+    calls = []
+    monkeypatch.setattr(merl, "detect_positions", lambda *a: calls.append(a) or detect_positions(*a))
+    again = merl.load(files["centres"])
+    assert calls == [] and again.detection == first.detection and again.positions == "centres"
+    assert again.samples() is held
+    other = merl.load(files["corners"])
+    assert len(calls) == 1 and other.positions == "corners"
+    assert other.samples() is not held and not np.array_equal(other.samples().wi, held.wi)
