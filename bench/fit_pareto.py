@@ -42,6 +42,7 @@ the measured rows.
     .venv/bin/python bench/fit_pareto.py --quick         # 2 models, 1 repeat, about a minute
     .venv/bin/python bench/fit_pareto.py --out out/fit_pareto.png   # also writes out/fit_pareto.json
     .venv/bin/python bench/fit_pareto.py --sources merl-paint --command-only  # the cold command alone
+    .venv/bin/python bench/fit_pareto.py --sources merl-paint --default-only  # the issue-15 rows alone
 """
 
 from __future__ import annotations
@@ -579,6 +580,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--command-repeats", type=int, default=5,
                         help="timed runs of the whole command, cold (default 5; 0 skips it)")
     parser.add_argument("--command-only", action="store_true", help="time the whole command only")
+    parser.add_argument("--models", help=f"comma-separated lobe models (default {','.join(MODELS)}; quick: the "
+                                         f"first two)")
+    parser.add_argument("--default-only", action="store_true",
+                        help="only the rows the issue-15 targets read: the baseline, the default and "
+                             "--samples all (every model, the repeats asked for)")
     parser.add_argument("--per-metric", action="store_true",
                         help="only the default against --samples all, fitted under every metric")
     args = parser.parse_args(argv)
@@ -589,9 +595,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.repeats is not None and args.repeats < 1:
         parser.error(f"--repeats must be at least 1, got {args.repeats}")
     repeats = args.repeats or (1 if args.quick else 3)
-    models = QUICK_MODELS if args.quick else MODELS
+    models = tuple(m.strip() for m in args.models.split(",") if m.strip()) if args.models else \
+        QUICK_MODELS if args.quick else MODELS
     optimizers = QUICK_OPTIMIZERS if args.quick else OPTIMIZERS
     plan = configs(optimizers, QUICK_SAMPLES if args.quick else SAMPLES, args.quick)
+    if args.default_only:
+        plan = [c for c in plan if c.is_reference or c.is_default or c.is_all]
     machine = _machine()
 
     def log(line: str) -> None:

@@ -14,7 +14,8 @@ A model string starts from data-driven guesses screened on a small subset
 (:mod:`fitting.fit.start`); a stack starts from its own values (a refit:
 ``fit(source, previous.stack)``). By default (``samples="auto"``) a source with more than
 :data:`POLISH_SAMPLES` samples (a MERL table has 1.1 million) is fitted on a stratified subset
-of :data:`AUTO_SAMPLES`, and the result polished on a larger one of :data:`POLISH_SAMPLES`: LM
+of :data:`AUTO_SAMPLES` (its LM stopped by the same predicted-decrease test as the polish,
+:data:`SUBSET_PTOL`), and the result polished on a larger one of :data:`POLISH_SAMPLES`: LM
 with exact derivatives, stopped once the Gauss-Newton step predicts a relative decrease below
 :data:`POLISH_PTOL` (usually after one or two Jacobians), with energy conservation checked on
 that set (where the subset's optimum needed it, a refit under the constraint). Smaller sources
