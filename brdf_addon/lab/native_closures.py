@@ -24,8 +24,8 @@ import numpy as np
 
 from ...fitting import expr, lobes
 from ...fitting.evaluate import Directions, lobe_sample, lobe_value
-from ...fitting.lobes.native import ALPHAS, NODES, setup_name, setups, versions
-from ...fitting.lobes.native.cycles import f82, f82_b_from_tint, saturate
+from ...fitting.lobes.native import ALPHAS, NODES, setup_name, setups, thin_film, versions
+from ...fitting.lobes.native.cycles import F82_COS, f82, f82_b_from_tint, saturate
 from ...fitting.lobes.native.principled import CHANNEL_MAXIMA, channel_maxima
 from ...fitting.lobes.native.sheen import albedo as sheen_albedo
 from ...fitting.numpy_eval import Program
@@ -75,6 +75,8 @@ def closure_material(variant: Variant) -> bpy.types.Material:
     for prop, value in spec.properties(variant.options).items():
         setattr(node, prop, value)
     for param, socket_name in spec.sockets.items():
+        if not spec.has_socket(param, bpy.app.version):
+            continue
         socket = _socket(node, socket_name)
         channels = 3 if socket.type in ("RGBA", "VECTOR") else 1
         tree.links.new(_attribute(tree, attribute_name(param, channels), socket.type), socket)
@@ -260,9 +262,18 @@ EXTREMES = {
     "diffuse_roughness": (0.0, 1.0),
     "specular_tint_max": (1.0,),
     "sheen_tint_max": (1.0,),
+    # No film, either side of the 0.1 nm cutoff (the attribute path may move a value by an
+    # ulp), the sub-nanometre blend, thin to thick films; film indices below and above the bases'.
+    "thin_film_thickness": (0.0, 0.09, 0.11, 0.5, 100.0, 350.0, 800.0),
+    "thin_film_ior": (1.0, 1.33, 2.0, 3.0),
+    "channel": (0.0,),
+    "specular_tint_0": (1.0,),
+    "specular_tint_1": (1.0,),
+    "specular_tint_2": (1.0,),
 }
 #: Where a parameter's range is wider than the sockets' useful one, the uniform draws' range.
-TYPICAL = {"ior": (0.05, 5.0), "extinction": (0.0, 6.0)}
+TYPICAL = {"ior": (0.05, 5.0), "extinction": (0.0, 6.0), "thin_film_thickness": (0.0, 1500.0),
+           "thin_film_ior": (1.0, 3.0)}
 #: Share of values drawn from EXTREMES; the rest are uniform over the range.
 EXTREME_SHARE = 0.3
 #: f (1/sr) above which agreement is relative.
@@ -285,6 +296,12 @@ def draw_cases(variant: Variant, n: int, rng: np.random.Generator) -> tuple[np.n
         uniform = rng.uniform(lo, hi, shape)
         extremes = np.clip(EXTREMES[p.name], p.lo, p.hi)
         params[p.name] = np.where(rng.random(shape) < EXTREME_SHARE, rng.choice(extremes, shape), uniform)
+    spec = NODES[variant.lobe]
+    for p in lobe.params:  # sockets the running node lacks stay at their default
+        if p.name in spec.sockets and not spec.has_socket(p.name, bpy.app.version):
+            params[p.name] = np.full(params[p.name].shape, p.default)
+    if "channel" in params:  # each channel's lobe reads its own sensitivity
+        params["channel"] = np.tile(np.arange(3.0), (n, 1))
     if CHANNEL_MAXIMA[0] in params:  # the Principled's largest tint channels follow from its sockets
         params.update(channel_maxima(params["specular_tint"], params["sheen_tint"], params["coat_weight"],
                                      params["coat_tint"], variant.options[versions.OPTION]))
@@ -366,7 +383,9 @@ def cycles_rounding(measured: Measured, ref: np.ndarray) -> np.ndarray:
       exp(-COS2_ERROR / (c^2 alpha^2)) times smaller; nothing for other closures and for the
       anisotropic branch, which works with the half vector's components;
     - F82: near its zero (edge tint 0) the F82 Fresnel is a difference of two terms near 1
-      that float32 keeps to FRESNEL_ERROR;
+      that float32 keeps to FRESNEL_ERROR; under a thin film that error of the model's value
+      at 82 degrees moves the film's reflectance (as far as the film moves when it does),
+      and the film's own value is kept to FRESNEL_ERROR;
     - sheen: where the albedo read from the (measured) table is within a factor of 2 of the 1e-5
       below which Cycles drops the closure, either side may drop it;
     - Principled: where a Coat Tint channel's tint^(1 / cos_t) is lost to float32 under a Coat
@@ -401,14 +420,23 @@ def cycles_rounding(measured: Measured, ref: np.ndarray) -> np.ndarray:
     if lobe == "blender_metallic_f82":
         # F = saturate(mix(f0, 1, s^5) - b cos s^6) cancels towards 0 where the tint is small:
         # float32 leaves it FRESNEL_ERROR off, that is FRESNEL_ERROR / F relatively.
-        fresnel = Program([f82(expr.var("c"), saturate(expr.var("f0")), f82_b_from_tint(saturate(expr.var("f0")),
-                                                                                          saturate(expr.var("tint"))))])
+        # Under a film the value is the film's over a conductor built from F0 and the model's
+        # value g at 82 degrees (thin_film.f82_tint): g carries that FRESNEL_ERROR into the
+        # film, which may cancel towards 0 where the film's reflections interfere.
+        f0 = saturate(expr.var("base_color"))
+        b = f82_b_from_tint(f0, saturate(expr.var("edge_tint")))
+        film = {name: expr.var(name) for name in ("thin_film_thickness", "thin_film_ior", "channel")}
+        g = f82(F82_COS, f0, b)
+        fresnel = Program([expr.select(thin_film.on(film), thin_film.f82_tint(film, expr.var("c"), f0, g + offset),
+                                       f82(expr.var("c"), f0, b)) for offset in (0.0, FRESNEL_ERROR, -FRESNEL_ERROR)])
         h = measured.wi + measured.wo
         cos_d = np.sum(h * measured.wi, axis=-1) / np.linalg.norm(h, axis=-1)
         for channel in range(3):
             p = measured.channel_params(channel)
-            (value,) = fresnel({"c": cos_d, "f0": p["base_color"], "tint": p["edge_tint"]})
-            bound[:, channel] += FRESNEL_ERROR / np.maximum(value, 1e-30) * ref[:, channel]
+            value, up, down = (np.broadcast_to(np.asarray(v, np.float64), cos_d.shape) for v in
+                               fresnel({"c": cos_d, **{k: p[k] for k in ("base_color", "edge_tint", *film)}}))
+            moved = np.maximum(np.abs(up - value), np.abs(down - value))
+            bound[:, channel] += (FRESNEL_ERROR + moved) / np.maximum(value, 1e-30) * ref[:, channel]
     if lobe == "blender_sheen":
         # Cycles drops the closure where the albedo it reads is below 1e-5; our table, measured,
         # puts that edge within a few 1e-6: near it f may be 0 on one side and not the other.
@@ -426,7 +454,9 @@ def cycles_rounding(measured: Measured, ref: np.ndarray) -> np.ndarray:
         cos_t = np.sqrt(np.maximum(1.0 - (1.0 - measured.wo[:, 2] ** 2) / coat_ior**2, 1e-30))
         with np.errstate(all="ignore"):
             passed = measured.params["coat_tint"].astype(np.float64) ** (1.0 / cos_t[:, None])
-        lost = (measured.params["coat_weight"] >= 1.0)[:, None] & (passed > 0.0) & (passed < 2.0**-25)
+        # (float64 may underflow to 0 itself: a tint above 0 is what channel_maxima keeps)
+        lost = ((measured.params["coat_weight"] >= 1.0)[:, None] & (measured.params["coat_tint"] > 0.0)
+                & (passed < 2.0**-25))
         bound += np.where(np.any(lost, axis=-1, keepdims=True), np.inf, 0.0)
         # bsdf_alloc makes no closure whose weight, averaged over the channels, is under 1e-5
         # (CLOSURE_WEIGHT_CUTOFF): a diffuse layer the coat tint all but blacks out in the

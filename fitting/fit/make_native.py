@@ -30,6 +30,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .. import lobes
 from ..coords import dirs_to_half_diff
 from ..evaluate import Directions, lobe_value
 from ..lobes import native
@@ -129,8 +130,9 @@ def counterpart(lobe: Lobe, scales: Sequence[float], version: Sequence[int]) -> 
     ratio, rotation = (ay / ax, 0.0) if ax >= ay else (ax / ay, 0.25)
     anisotropy = (1.0 - ratio) / 0.9
     options = {"distribution": distribution, **versions.options_for("blender_metallic_f82", version)}
-    mapped = Lobe("blender_metallic_f82", {"base_color": f0, "edge_tint": 1.0, "roughness": math.sqrt(alpha),
-                                           "anisotropy": anisotropy, "rotation": rotation}, (1.0,), options)
+    params = {**lobes.get("blender_metallic_f82").defaults(), "base_color": f0, "edge_tint": 1.0,
+              "roughness": math.sqrt(alpha), "anisotropy": anisotropy, "rotation": rotation}
+    mapped = Lobe("blender_metallic_f82", params, (1.0,), options)
     return (mapped, [SCHLICK, *notes]) if anisotropy <= 1.0 and _seen(mapped) else None
 
 

@@ -45,14 +45,22 @@ SHORT_NAMES = {"diffuse": "blender_diffuse", "glossy": "blender_glossy", "sheen"
                "principled": "blender_principled"}
 #: Principled layers a native model can free: ``principled+coat``, ``principled+sheen``.
 LAYERS = {"coat": ("coat_weight", "coat_roughness"), "sheen": ("sheen_weight", "sheen_roughness")}
+#: A native model's thin film: none (a film's colours come from every channel's sensitivity,
+#: beyond what a per-channel fit can tie), and each channel's lobe its own ``channel``.
+NO_FILM = {"thin_film_thickness": 0.0, "thin_film_ior": 1.33}
 #: Lobe id -> parameters a native model holds at these values unless a layer frees them: the
 #: Principled's IOR (its IOR Level scales the same F0), its tints (their largest channels enter
-#: every channel, beyond what a per-channel fit can tie) and its layers off.
+#: every channel, beyond what a per-channel fit can tie) and its layers off; thin films off.
 HELD: dict[str, dict[str, float]] = {
     "blender_principled": {"ior": 1.5, "specular_tint": 1.0, "specular_tint_max": 1.0, "coat_tint": 1.0,
                            "coat_ior": 1.5, "sheen_tint": 1.0, "sheen_tint_max": 1.0, "coat_weight": 0.0,
-                           "coat_roughness": 0.03, "sheen_weight": 0.0, "sheen_roughness": 0.5},
+                           "coat_roughness": 0.03, "sheen_weight": 0.0, "sheen_roughness": 0.5,
+                           "specular_tint_0": 1.0, "specular_tint_1": 1.0, "specular_tint_2": 1.0, **NO_FILM},
+    "blender_metallic_f82": NO_FILM,
+    "blender_metallic_conductor": NO_FILM,
 }
+#: The parameter naming a lobe's colour channel (held: channel c's lobe is channel c).
+CHANNEL = "channel"
 #: Where a native model's fit starts, for values whose closure switches a layer or branch off
 #: at the default (a Principled with Metallic 0 has no metallic layer to move, a Diffuse
 #: Roughness of 0 is Lambert's branch): a value inside the range, whose derivative is there.
@@ -174,6 +182,11 @@ def _node(lobes: list[Lobe], scales: list[float], version: Sequence[int] | None)
     inputs: dict[str, float | tuple[float, float, float]] = {}
     for name, socket in spec.sockets.items():
         values = [lobe.params[name] for lobe in lobes]
+        if name in spec.since and all(v == first.lobe_type.defaults()[name] for v in values):
+            continue  # a socket newer than some releases, at its default: left alone
+        if version is not None and not spec.has_socket(name, version):
+            raise NativeError(f"{where}: Blender {version_text(version)}'s node has no {socket} the lobe follows "
+                              f"(docs/native.md); {name} must stay at its default")
         if name in spec.colour:
             if name == WEIGHT and linear:
                 values = [v * s for v, s in zip(values, scales)]
@@ -259,12 +272,17 @@ def native_model(model: str, channels: int, version: Sequence[int], isotropic: b
         template = Stack.linear([lobe.with_params(**{WEIGHT: 1.0}, **h).with_scale([1.0] * channels)
                                  for lobe, h in zip(lobes_, holds)], channels=channels)
     elif len(lobes_) == 1:
-        template = Stack.fixed([[lobes_[0]] for _ in range(channels)])
+        template = Stack.fixed([[_in_channel(lobes_[0], c)] for c in range(channels)])
     else:
         names = ", ".join(lobe.lobe_type.title for lobe, h in zip(lobes_, holds) if h is None)
         raise FitError(f"native model {model!r}: {names} is not linear in its colour, so it fits alone (one node, "
                        "its colours per channel); for a sum with a diffuse base use principled")
     return NativeModel(model.strip(), version, template, native_constraints(template, isotropic, layers))
+
+
+def _in_channel(lobe: Lobe, channel: int) -> Lobe:
+    """``lobe`` as colour channel ``channel``'s (where it has a ``channel`` parameter)."""
+    return lobe.with_params(**{CHANNEL: float(channel)}) if CHANNEL in lobe.params else lobe
 
 
 def native_constraints(stack: Stack, isotropic: bool, layers: set[str] | frozenset[str] = frozenset()) -> Constraints:
@@ -284,7 +302,7 @@ def native_constraints(stack: Stack, isotropic: bool, layers: set[str] | frozens
     for j, lobe in enumerate(stack.lobes[0]):
         paths = [f"lobes[{c}][{j}]" for c in range(stack.channels)]
         colour = native.NODES[lobe.type].colour
-        fixed = set(_held_names(isotropic)) | set(HELD.get(lobe.type, {})) - free_layers
+        fixed = set(_held_names(isotropic)) | set(HELD.get(lobe.type, {})) - free_layers | {CHANNEL}
         for name in lobe.lobe_type.param_names:
             if name in fixed:
                 held |= {(path, name) for path in paths}

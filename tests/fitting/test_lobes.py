@@ -60,6 +60,11 @@ def fd_points(lobe_id, options, seed):
     lt = lobes.LOBES[lobe_id]
     rng = np.random.default_rng(seed)
     params = draw_params(lt, rng, N_POINTS)
+    if "thin_film_thickness" in params:
+        # Films as made (the sockets' ranges reach far beyond: 100 um, index 1000), none on
+        # every other point, where the parameters only the film's absence reads matter.
+        params["thin_film_thickness"] = np.where(np.arange(N_POINTS) % 2 == 0, rng.uniform(20.0, 1500.0, N_POINTS), 0.0)
+        params["thin_film_ior"] = rng.uniform(1.05, 3.0, N_POINTS)
     wi = upper_hemisphere(rng, N_POINTS, 0.05)
     wo = upper_hemisphere(rng, N_POINTS, 0.05)
     sampled = lobe_sample(lobe_id, params, wi, rng.uniform(size=(N_POINTS, 2)), options)
@@ -71,6 +76,12 @@ def fd_points(lobe_id, options, seed):
 def lafortune_base(wi, wo, params):
     return (params["cx"] * wi[..., 0] * wo[..., 0] + params["cy"] * wi[..., 1] * wo[..., 1]
             + params["cz"] * wi[..., 2] * wo[..., 2])
+
+
+#: Parameters felt on fewer points than most: the Principled's channel and its Specular Tint
+#: channels enter only under a film (half the points), each tint channel only where its
+#: channel's estimate is the largest of three.
+FELT_SHARE = {"channel": 0.1, "specular_tint_0": 0.05, "specular_tint_1": 0.05, "specular_tint_2": 0.05}
 
 
 @pytest.mark.parametrize("case", LOBE_CASES, ids=case_id)
@@ -115,7 +126,8 @@ def test_gradient_matches_central_differences(case):
         if reads_table:
             left = (3.0 * f - 4.0 * fm1 + fm2) / (2.0 * h)
             right = (-3.0 * f + 4.0 * f1 - f2) / (2.0 * h)
-            kink = np.abs(right - left) > 1e-4 * np.abs(fd) + 1e-10 * scale / h
+            # (A slope change as small as the tolerance below can move fd by that much.)
+            kink = np.abs(right - left) > 1e-5 * np.abs(fd) + 1e-10 * scale / h
             assert kink.mean() < 0.05, f"d f / d {name}: {kink.mean():.1%} of the points at kinks"
         bad = keep & ~kink & ~ok
         assert not bad.any(), (
@@ -125,7 +137,7 @@ def test_gradient_matches_central_differences(case):
         )
         # The check is not empty: enough points have a derivative above the floor.
         # (1e-7: d ln f / d ln q > 0.01, which an F82 edge tint, felt only near grazing, passes.)
-        assert np.mean(np.abs(fd) > 1e-7 * scale / h) > 0.2
+        assert np.mean(np.abs(fd) > 1e-7 * scale / h) > FELT_SHARE.get(name, 0.2)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from scipy import special
 
-from fitting import expr
+from fitting import expr, lobes
 from fitting.evaluate import Directions, lobe_value
 from fitting.lobes.native import versions
 from fitting.lobes.native.cycles import (
@@ -30,8 +30,9 @@ from tests.helpers import sph
 
 
 def value(lobe, params, wi, wo, options=None) -> np.ndarray:
+    """f of ``lobe`` with ``params``, the others at their defaults (no thin film)."""
     wi, wo = np.broadcast_arrays(np.atleast_2d(wi), np.atleast_2d(wo))
-    return lobe_value(lobe, params, Directions(wi, wo, np.float64), options)
+    return lobe_value(lobe, {**lobes.get(lobe).defaults(), **params}, Directions(wi, wo, np.float64), options)
 
 
 def evaluate(fn, **inputs):
@@ -382,3 +383,47 @@ def test_channel_maxima_leave_out_channels_a_full_coat_blacks_out():
     out = channel_maxima(np.array([[0.2, 0.9, 0.5]]), np.array([[0.3, 0.1, 0.7]]), np.array([0.5]),
                          np.array([[1.0, 0.0, 0.5]]))
     assert out["specular_tint_max"][0] == 0.9
+
+
+# ---------------------------------------------------------------------------------------------
+# Thin films (fitting/lobes/native/thin_film.py): limits the Airy sum must reach exactly
+
+
+@pytest.mark.parametrize("thickness", [100.0, 350.0, 800.0])
+@pytest.mark.parametrize("channel", [0.0, 1.0, 2.0])
+def test_thin_film_limits(thickness, channel):
+    from fitting.lobes.native import thin_film
+    from fitting.lobes.native.cycles import conductor
+
+    cos = np.linspace(0.02, 1.0, 50)
+
+    def film(fn, ior, *args):
+        p = {"thin_film_thickness": expr.var("d"), "thin_film_ior": expr.var("n"), "channel": expr.var("c")}
+        return evaluate(lambda c, d, n, ch: fn({**p, "thin_film_thickness": d, "thin_film_ior": n, "channel": ch}, c,
+                                               *args), c=cos, d=np.full_like(cos, thickness), n=np.full_like(cos, ior),
+                        ch=np.full_like(cos, channel))
+
+    def bare(eta):  # Fresnel of one dielectric interface from air (Born and Wolf 1.5.3)
+        cos_t = np.sqrt(1.0 - (1.0 - cos**2) / eta**2)
+        r_s = (cos - eta * cos_t) / (cos + eta * cos_t)
+        r_p = (eta * cos - cos_t) / (eta * cos + cos_t)
+        return 0.5 * (r_s**2 + r_p**2)
+
+    # A film of the base's own index is no second interface: the top one's Fresnel alone.
+    np.testing.assert_allclose(film(thin_film.dielectric, 1.5, 1.5), bare(1.5), rtol=1e-12)
+    # A film of air's index is no first interface: the base's Fresnel, dielectric or conductor.
+    np.testing.assert_allclose(film(thin_film.dielectric, 1.0, 2.0), bare(2.0), rtol=1e-12)
+    metal = evaluate(lambda c: conductor(c, 0.2, 3.0), c=cos)
+    np.testing.assert_allclose(film(thin_film.conductor, 1.0, 0.2, 3.0), metal, rtol=1e-9)
+
+
+def test_no_film_is_the_lobe_without_one():
+    # Thin Film Thickness 0 (or the 0.1 nm cutoff): the film's IOR and the channel do not enter.
+    rng = np.random.default_rng(4)
+    wi, wo = (sph(rng.uniform(0, 85, 300), rng.uniform(0, 360, 300)) for _ in range(2))
+    for lobe in ("blender_metallic_f82", "blender_metallic_conductor", "blender_principled"):
+        base = value(lobe, {}, wi, wo)
+        for thickness, ior, channel in ((0.0, 2.5, 2.0), (0.1, 1.0, 1.0)):
+            other = value(lobe, {"thin_film_thickness": thickness, "thin_film_ior": ior, "channel": channel}, wi, wo)
+            np.testing.assert_array_equal(other, base)
+        assert not np.allclose(value(lobe, {"thin_film_thickness": 350.0}, wi, wo), base)

@@ -52,6 +52,12 @@ EXTREMES = {
     "sheen_tint": [0.0, 1.0],
     "sheen_tint_max": [0.0, 1.0],
     "diffuse_roughness": [0.0, 1.0],
+    "thin_film_thickness": [0.0, 0.5, 350.0, 100000.0],
+    "thin_film_ior": [1.0, 1.33, 1000.0],
+    "channel": [0.0, 1.0, 2.0],
+    "specular_tint_0": [-1.0, 0.0, 1.0],
+    "specular_tint_1": [-1.0, 0.0, 1.0],
+    "specular_tint_2": [-1.0, 0.0, 1.0],
 }
 
 
@@ -173,6 +179,12 @@ MODERATE = {
     "sheen_tint": (0.0, 1.0),
     "sheen_tint_max": (1.0, 1.0),
     "diffuse_roughness": (0.0, 1.0),
+    "thin_film_thickness": (0.0, 1000.0),
+    "thin_film_ior": (1.0, 3.0),
+    "channel": (0.0, 2.0),
+    "specular_tint_0": (0.0, 1.0),
+    "specular_tint_1": (0.0, 1.0),
+    "specular_tint_2": (0.0, 1.0),
 }
 
 

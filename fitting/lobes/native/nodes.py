@@ -21,6 +21,14 @@ class NodeSpec:
     #: Parameters that are one channel of a colour or vector socket (an RGB node is one lobe
     #: per channel, each with that channel's value); the others are the node's single values.
     colour: tuple[str, ...] = ()
+    #: Parameter -> the first release whose socket the lobe follows; before it the parameter
+    #: stays at its default and the socket is left alone (the Metallic BSDF has no thin film
+    #: before 5.0; the Principled's film of 4.2 to 4.5 is another formula, not written).
+    since: Mapping[str, tuple[int, int]] = field(default_factory=dict)
+
+    def has_socket(self, param: str, version) -> bool:
+        """Whether the lobe follows the socket of ``param`` in Blender ``version``."""
+        return param in self.sockets and tuple(version[:2]) >= self.since.get(param, (0, 0))
 
     def properties(self, options: Mapping[str, str]) -> dict[str, str]:
         """Every node property to set for a lobe with ``options``."""

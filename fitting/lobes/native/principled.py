@@ -1,6 +1,6 @@
 """Blender's Principled BSDF, one colour channel: ``blender_principled`` (Cycles
-``svm/closure.h`` CLOSURE_BSDF_PRINCIPLED_ID; transmission, subsurface, emission and thin film
-at their defaults: 0). Option ``blender``: ``"4_5"`` (4.5 and 5.0) or ``"5_3"`` (5.3, which
+``svm/closure.h`` CLOSURE_BSDF_PRINCIPLED_ID; transmission, subsurface and emission at their
+defaults: 0). Option ``blender``: ``"4_5"`` (4.5 and 5.0) or ``"5_3"`` (5.3, which
 rebuilt the layering: ``principled_bsdf_emission``, ``bsdf_coat_setup``, ``closure_layer_albedo``).
 
 Cycles builds it as layers, top down, each weighting what lies below by one minus the layer's
@@ -30,6 +30,14 @@ albedo estimate, w starting at 1:
 5. Diffuse: the Diffuse closure of Base Color and Diffuse Roughness (its form of the release),
    times w.
 
+**Thin film** (Thin Film Thickness above 0.1 nm; 5.0's film, :mod:`.thin_film`): the metallic
+layer's Fresnel is the film's over its F82 base, and the specular layer exists even where its IOR
+comes out 1: its Fresnel is the film's over the dielectric of that IOR, F, scaled towards the
+tinted F0 by mix(1, F0 tint / F0_real, saturate((F - 1) / (F0_real - 1))) (where F0_real > 1e-5).
+No table estimates a film's albedo: the layer's estimate is that Fresnel at the view, and its
+maximum over the channels takes every channel's own sensitivity and Specular Tint
+(``specular_tint_0`` to ``_2``, :func:`channel_maxima`). Energy compensation ignores the film.
+
 Distribution ``multi_ggx`` (the default) compensates specular and metallic as the Glossy and
 Metallic BSDFs do. The layering reads the view alone: not reciprocal.
 
@@ -39,7 +47,9 @@ of 0 black one out; 5.3: over all); both grow with their tint, so the largest is
 largest such tint channel. The lobe of channel c therefore takes that channel's Base Color,
 Specular Tint, Coat Tint and Sheen Tint and, as ``specular_tint_max`` and ``sheen_tint_max``,
 those largest tint channels (:func:`channel_maxima`; the three lobes of a Fixed stack share
-them). No other channel enters.
+them). Under a thin film the specular layer's estimate is no longer ordered by its tint: every
+channel's Specular Tint enters (``specular_tint_0`` to ``_2``) with that channel's sensitivity;
+``channel`` says which channel the lobe is.
 """
 
 from __future__ import annotations
@@ -47,8 +57,9 @@ from __future__ import annotations
 from ... import expr as m
 from ..base import LobeType, Param
 from ..sampling import cosine_pdf, cosine_sample
-from . import tables, versions
+from . import tables, thin_film, versions
 from .cycles import (
+    F82_COS,
     f82,
     f82_average,
     f82_b_from_tint,
@@ -73,9 +84,13 @@ NODE = NodeSpec(
      "anisotropic_rotation": "Anisotropic Rotation", "coat_weight": "Coat Weight",
      "coat_roughness": "Coat Roughness", "coat_ior": "Coat IOR", "coat_tint": "Coat Tint",
      "sheen_weight": "Sheen Weight", "sheen_roughness": "Sheen Roughness", "sheen_tint": "Sheen Tint",
-     "diffuse_roughness": "Diffuse Roughness"},
+     "diffuse_roughness": "Diffuse Roughness", "thin_film_thickness": "Thin Film Thickness",
+     "thin_film_ior": "Thin Film IOR"},
     options={"distribution": ("distribution", {"multi_ggx": "MULTI_GGX", "ggx": "GGX"})},
     colour=("base_color", "specular_tint", "coat_tint", "sheen_tint"),
+    # 4.2 to 4.5 have the sockets and another film (a Gaussian fit of the CIE functions, in XYZ):
+    # not written.
+    since={"thin_film_thickness": (5, 0), "thin_film_ior": (5, 0)},
 )
 
 PARAMS = (
@@ -97,9 +112,12 @@ PARAMS = (
     Param("sheen_tint", 1.0, 0.0, 1.0, "this channel of the Sheen Tint socket"),
     Param("sheen_tint_max", 1.0, 0.0, 1.0, "the largest channel of the Sheen Tint socket"),
     Param("diffuse_roughness", 0.0, 0.0, 1.0, "the Diffuse Roughness socket (Oren-Nayar sigma)"),
+    *thin_film.PARAMS,
+    *(Param(f"specular_tint_{c}", 1.0, -1.0, 1.0, f"channel {c} of the Specular Tint socket, for a thin film's "
+            "layering estimate; -1 where the coat leaves that channel out of the maximum (4.5, 5.0)") for c in range(3)),
 )
 #: Parameters that are not sockets but follow from them (:func:`channel_maxima`).
-CHANNEL_MAXIMA = ("specular_tint_max", "sheen_tint_max")
+CHANNEL_MAXIMA = ("specular_tint_max", "sheen_tint_max", "specular_tint_0", "specular_tint_1", "specular_tint_2")
 
 
 def channel_maxima(specular_tint, sheen_tint, coat_weight, coat_tint, form: str = "4_5") -> dict:
@@ -108,13 +126,15 @@ def channel_maxima(specular_tint, sheen_tint, coat_weight, coat_tint, form: str 
     for the specular layer among the channels the coat leaves some weight (a Coat Weight of 1
     with a Coat Tint channel of 0 blacks that channel out, and ``closure_layering_weight``'s
     safe division leaves it out of the maximum), in 5.3 among all (``closure_layer_albedo``
-    takes the maximum of the estimate before it meets the weight)."""
+    takes the maximum of the estimate before it meets the weight); and each channel of the
+    Specular Tint as ``specular_tint_<c>``, -1 where the same channel is left out."""
     import numpy as np
 
     coat_weight = np.asarray(coat_weight)[..., None]
     kept = ~((coat_weight >= 1.0) & (np.asarray(coat_tint) <= 0.0)) | (form == "5_3")
-    specular = np.max(np.where(kept, specular_tint, 0.0), axis=-1)
-    return {"specular_tint_max": specular, "sheen_tint_max": np.max(sheen_tint, axis=-1)}
+    channels = np.where(kept, specular_tint, -1.0)
+    return {"specular_tint_max": np.max(np.maximum(channels, 0.0), axis=-1), "sheen_tint_max": np.max(sheen_tint, axis=-1),
+            **{f"specular_tint_{c}": channels[..., c] for c in range(3)}}
 
 
 def fresnel_dielectric(cos_i, eta):
@@ -190,7 +210,9 @@ def brdf(wi, wo, p, opt):
     metal_ss, cos_d = microfacet_reflection(wi, wo, ax, ay, "ggx", p["anisotropic_rotation"])
     f0_metal = saturate(p["base_color"])
     b = f82_b_from_tint(f0_metal, m.min(p["specular_tint"], 1.0))
-    metal_f = f82(cos_d, f0_metal, b) * metal_ss
+    film = thin_film.on(p)
+    metal_film = thin_film.f82_tint(p, cos_d, f0_metal, f82(F82_COS, f0_metal, b))
+    metal_f = m.select(film, metal_film, f82(cos_d, f0_metal, b)) * metal_ss
     if multi:
         metal_f = metal_f * ggx_energy_compensation(ax, ay, mu, f82_average(f0_metal, b), form)
     metal_on = m.gt(p["metallic"], WEIGHT_CUTOFF)
@@ -201,15 +223,22 @@ def brdf(wi, wo, p, opt):
     ior = m.max(p["ior"], 1e-5)
     f0 = f0_from_ior(ior) * 2.0 * m.max(p["ior_level"], 0.0)
     eta = ior_from_f0(f0)
-    spec_on = m.gt(eta, 1.0)
+    spec_on = m.gt(m.select(film, 1.0, m.select(m.gt(eta, 1.0), 1.0, 0.0)), 0.5)
     f0_real = f0_from_ior(eta)
     remap = saturate((fresnel_dielectric(cos_d, eta) - f0_real) / m.max(1.0 - f0_real, m.TINY))
 
-    def layer(tint):
+    def film_fresnel(cos_i, f0_tinted, channel):
+        """The film's Fresnel over the layer's dielectric, scaled towards the tinted F0
+        (``generalized_schlick_fresnel``)."""
+        value = thin_film.dielectric({**p, "channel": channel}, cos_i, eta)
+        scale = mix(1.0, f0_tinted / m.max(f0_real, m.TINY), saturate((value - 1.0) / (f0_real - 1.0)))
+        return m.select(m.gt(f0_real, 1e-5), value * scale, value)
+
+    def layer(tint, channel=p["channel"]):
         """(f, Multiscatter's darkening, the albedo estimate) of the specular layer with tint
-        ``tint``."""
+        ``tint`` in colour channel ``channel``."""
         f0_tinted = saturate(f0 * tint)
-        f = mix(f0_tinted, 1.0, remap) * metal_ss
+        f = m.select(film, film_fresnel(cos_d, f0_tinted, channel), mix(f0_tinted, 1.0, remap)) * metal_ss
         darkening = 1.0
         if multi:
             average = mix(f0_tinted, 1.0, saturate((fresnel_dielectric_average(eta) - f0_real)
@@ -217,7 +246,8 @@ def brdf(wi, wo, p, opt):
             comp = ggx_energy_compensation(ax, ay, mu, average, form)
             f = f * comp
             darkening = comp * ggx_albedo(ax, ay, mu, form)
-        return f, darkening, albedo_estimate(ax, ay, mu, eta, f0_tinted, form)
+        estimate = m.select(film, film_fresnel(mu, f0_tinted, channel), albedo_estimate(ax, ay, mu, eta, f0_tinted, form))
+        return f, darkening, estimate
 
     spec_f, spec_darkening, _ = layer(p["specular_tint"])
     _, max_darkening, max_estimate = layer(p["specular_tint_max"])
@@ -230,6 +260,15 @@ def brdf(wi, wo, p, opt):
         remap_view = saturate((fresnel_dielectric(mu, eta) - f0_real) / m.max(1.0 - f0_real, m.TINY))
         reflects = m.gt(m.max(remap_view, saturate(f0 * p["specular_tint_max"])), 0.0)
         spec_share = m.select(reflects, max_darkening * max_estimate, 0.0)
+    # Under a film: the largest of every channel's own estimate (4.5: times its darkening, over
+    # the channels the coat leaves).
+    shares = []
+    for c in range(3):
+        tint = p[f"specular_tint_{c}"]
+        _, darkening, estimate = layer(m.max(tint, 0.0), float(c))
+        shares.append(estimate if rebuilt else m.select(m.gt(tint, -0.5), darkening * estimate, 0.0))
+    largest = m.max(m.max(shares[0], shares[1]), shares[2])
+    spec_share = m.select(film, spec_darkening * largest if rebuilt else largest, spec_share)
     total = total + m.select(spec_on, w * spec_f, 0.0)
     w = w * m.select(spec_on, saturate(1.0 - spec_share), 1.0)
 
