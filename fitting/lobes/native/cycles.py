@@ -216,18 +216,31 @@ def f82(cos_i: Expr, f0: Expr, b: Expr) -> Expr:
     return saturate(mix(f0, 1.0, s5) - b * cos_i * s5 * s)
 
 
+def conductor_terms(cos_i: Expr, eta1: Expr, n: Expr, k: Expr) -> tuple[Expr, Expr]:
+    """(u^2, v^2) of a conductor of complex index n + ik under a medium of index eta1 at cos_i:
+    the transmitted wave's terms (Born and Wolf 14.4.1 with n + ik), each at least 0."""
+    t1 = n * n - k * k - eta1 * eta1 * (1.0 - cos_i * cos_i)
+    t2 = m.sqrt(t1 * t1 + 4.0 * n * n * k * k)
+    return m.max(0.5 * (t2 + t1), 0.0), m.max(0.5 * (t2 - t1), 0.0)
+
+
+def conductor_polarized(cos_i: Expr, eta1: Expr, n: Expr, k: Expr) -> tuple[Expr, Expr]:
+    """(R_s, R_p) of a conductor of complex index n + ik under a medium of index eta1
+    (``fresnel_conductor_polarized``)."""
+    u2, v2 = conductor_terms(cos_i, eta1, n, k)
+    u, v = m.sqrt(u2), m.sqrt(v2)
+    r_s = safe_ratio((eta1 * cos_i - u) * (eta1 * cos_i - u) + v2, (eta1 * cos_i + u) * (eta1 * cos_i + u) + v2)
+    t3 = (n * n - k * k) * cos_i
+    t4 = 2.0 * n * k * cos_i
+    r_p = safe_ratio((t3 - eta1 * u) * (t3 - eta1 * u) + (t4 - eta1 * v) * (t4 - eta1 * v),
+                     (t3 + eta1 * u) * (t3 + eta1 * u) + (t4 + eta1 * v) * (t4 + eta1 * v))
+    return r_s, r_p
+
+
 def conductor(cos_i: Expr, n: Expr, k: Expr) -> Expr:
     """Unpolarised reflectance of a conductor of complex index n + ik under vacuum
     (Born and Wolf 14.4.1, ``fresnel_conductor_polarized`` with ambient index 1): (Rs + Rp) / 2."""
-    t1 = n * n - k * k - (1.0 - cos_i * cos_i)
-    t2 = m.sqrt(t1 * t1 + 4.0 * n * n * k * k)
-    u2 = m.max(0.5 * (t2 + t1), 0.0)
-    v2 = m.max(0.5 * (t2 - t1), 0.0)
-    u, v = m.sqrt(u2), m.sqrt(v2)
-    r_s = _safe_ratio((cos_i - u) * (cos_i - u) + v2, (cos_i + u) * (cos_i + u) + v2)
-    t3 = (n * n - k * k) * cos_i
-    t4 = 2.0 * n * k * cos_i
-    r_p = _safe_ratio((t3 - u) * (t3 - u) + (t4 - v) * (t4 - v), (t3 + u) * (t3 + u) + (t4 + v) * (t4 + v))
+    r_s, r_p = conductor_polarized(cos_i, 1.0, n, k)
     return 0.5 * (r_s + r_p)
 
 
@@ -243,7 +256,7 @@ def conductor_4_5(cos_i: Expr, n: Expr, k: Expr) -> Expr:
     return 0.5 * (r_par + r_perp)
 
 
-def _safe_ratio(a: Expr, b: Expr) -> Expr:
+def safe_ratio(a: Expr, b: Expr) -> Expr:
     """Cycles' ``safe_divide``: a / b, and 0 where b is 0."""
     return m.select(m.gt(b, 0.0), a / m.max(b, m.TINY), 0.0)
 

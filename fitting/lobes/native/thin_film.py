@@ -33,7 +33,7 @@ import math
 from ... import expr as m
 from ..base import Param
 from . import tables
-from .cycles import f82, f82_b_from_value, mix, saturate
+from .cycles import conductor_polarized, conductor_terms, f82, f82_b_from_value, mix, saturate
 
 #: ``THINFILM_THICKNESS_CUTOFF`` (kernel/svm/types.h), 0.1f: films at or below it (nm) are no
 #: film. The float32 value, so that a socket of 0.1 is no film here as there.
@@ -79,29 +79,21 @@ def _dielectric_polarized(cos_i, eta):
 
 def _conductor_polarized(cos_i, eta1, n, k, f_82=None):
     """(R_s, R_p, phasor_s, phasor_p) of a conductor n + ik under a medium of index eta1 at
-    cos_i (Born and Wolf 14.4.1 with n + ik, ``fresnel_conductor_polarized``): the phasors
-    exp(i phi) as (re, im) pairs, phi_s = phi_p at normal incidence. With ``f_82`` the
-    reflectances are the F82-Tint model of the conductor's F0 relative to eta1 and that value
-    at 82 degrees instead."""
-    eta1_sq, n_sq, k_sq = eta1 * eta1, n * n, k * k
-    t1 = n_sq - k_sq - eta1_sq * (1.0 - cos_i * cos_i)
-    t2 = m.sqrt(t1 * t1 + 4.0 * n_sq * k_sq)
-    u_sq = m.max(0.5 * (t2 + t1), 0.0)
-    v_sq = m.max(0.5 * (t2 - t1), 0.0)
-    u, v = m.sqrt(u_sq), m.sqrt(v_sq)
+    cos_i (``fresnel_conductor_polarized``): the phasors exp(i phi) as (re, im) pairs, phi_s =
+    phi_p at normal incidence. With ``f_82`` the reflectances are the F82-Tint model of the
+    conductor's F0 relative to eta1 and that value at 82 degrees instead."""
+    u_sq, v_sq = conductor_terms(cos_i, eta1, n, k)
     if f_82 is None:
-        r_s = _safe_ratio((eta1 * cos_i - u) * (eta1 * cos_i - u) + v_sq, (eta1 * cos_i + u) * (eta1 * cos_i + u) + v_sq)
-        t3, t4 = (n_sq - k_sq) * cos_i, 2.0 * n * k * cos_i
-        r_p = _safe_ratio((t3 - eta1 * u) * (t3 - eta1 * u) + (t4 - eta1 * v) * (t4 - eta1 * v),
-                          (t3 + eta1 * u) * (t3 + eta1 * u) + (t4 + eta1 * v) * (t4 + eta1 * v))
+        r_s, r_p = conductor_polarized(cos_i, eta1, n, k)
     else:
-        n_rel, k_rel_sq = n / eta1, k_sq / eta1_sq
+        n_rel, k_rel_sq = n / eta1, k * k / (eta1 * eta1)
         f0 = ((n_rel - 1.0) * (n_rel - 1.0) + k_rel_sq) / ((n_rel + 1.0) * (n_rel + 1.0) + k_rel_sq)
         r_s = r_p = f82(cos_i, f0, f82_b_from_value(f0, f_82))
-    re_s = eta1_sq * cos_i * cos_i - u_sq - v_sq
-    im_s = -2.0 * eta1 * cos_i * v
-    re_p = (n_sq + k_sq) * cos_i * (n_sq + k_sq) * cos_i - eta1_sq * (u_sq + v_sq)
-    im_p = 2.0 * eta1 * cos_i * (2.0 * n * k * u - (n_sq - k_sq) * v)
+    nk_sq = n * n + k * k
+    re_s = eta1 * eta1 * cos_i * cos_i - u_sq - v_sq
+    im_s = -2.0 * eta1 * cos_i * m.sqrt(v_sq)
+    re_p = nk_sq * cos_i * nk_sq * cos_i - eta1 * eta1 * (u_sq + v_sq)
+    im_p = 2.0 * eta1 * cos_i * (2.0 * n * k * m.sqrt(u_sq) - (n * n - k * k) * m.sqrt(v_sq))
     return r_s, r_p, _unit(re_s, im_s), _unit(re_p, im_p)
 
 
@@ -110,11 +102,6 @@ def _unit(re, im):
     mag = m.sqrt(re * re + im * im)
     zero = m.gt(m.TINY, mag)
     return m.select(zero, 1.0, re / m.max(mag, m.TINY)), m.select(zero, 0.0, im / m.max(mag, m.TINY))
-
-
-def _safe_ratio(a, b):
-    """Cycles' ``safe_divide``: a / b, and 0 where b is 0."""
-    return m.select(m.gt(b, 0.0), a / m.max(b, m.TINY), 0.0)
 
 
 def _airy(channel, r12, r23, opd, phasor):
