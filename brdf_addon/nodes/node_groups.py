@@ -40,14 +40,22 @@ def structure_key(stack: Stack) -> str:
     return repr(stack.structure)
 
 
+#: Blender keeps a name to 63 bytes (``MAX_NAME``): a longer socket name would not be found again.
+MAX_SOCKET_NAME = 63
+
+
 def socket_labels(stack: Stack) -> dict[str, str]:
-    """Graph input name -> socket name shown in the UI (e.g. ``l0_n`` -> ``1 Lafortune: n``)."""
+    """Graph input name -> socket name shown in the UI (e.g. ``l0_n`` -> ``1 Lafortune: n``;
+    the lobe's id for its title where the name would be longer than Blender keeps)."""
     labels: dict[str, str] = {}
     names = channel_names(stack)
     for index, term in enumerate(stack.terms(include_zero=True)):
         title = f"{index + 1} {term.lobe.lobe_type.title}"
         for p in term.lobe.lobe_type.params:
-            labels[param_name(index, p.name)] = f"{title}: {p.name}"
+            label = f"{title}: {p.name}"
+            if len(label.encode()) > MAX_SOCKET_NAME:
+                label = f"{index + 1} {term.lobe.type}: {p.name}"
+            labels[param_name(index, p.name)] = label
         for k in range(len(term.lobe.scale)):
             channel = names[k if term.channel is None else term.channel]
             labels[scale_name(index, k)] = f"{title}: scale {channel}"
