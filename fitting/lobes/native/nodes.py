@@ -27,6 +27,10 @@ class NodeSpec:
     #: (4.2's Principled BSDF has no Diffuse Roughness): the lobe's form computes as if they
     #: were at their defaults, and a node tree leaves them out.
     absent: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    #: Parameter -> the first release whose socket the lobe follows; before it the parameter
+    #: stays at its default and the socket is left alone (the Metallic BSDF has no thin film
+    #: before 5.0; the Principled's film of 4.2 to 4.5 is another formula, not written).
+    since: Mapping[str, tuple[int, int]] = field(default_factory=dict)
 
     def absent_for(self, options: Mapping[str, str]) -> tuple[str, ...]:
         """The parameters the node of a lobe with ``options`` has no socket for."""
@@ -36,6 +40,10 @@ class NodeSpec:
         """Parameter -> socket name for the node of a lobe with ``options`` (its release's)."""
         gone = self.absent_for(options)
         return {name: socket for name, socket in self.sockets.items() if name not in gone}
+
+    def has_socket(self, param: str, version) -> bool:
+        """Whether the lobe follows the socket of ``param`` in Blender ``version``."""
+        return param in self.sockets and tuple(version[:2]) >= self.since.get(param, (0, 0))
 
     def properties(self, options: Mapping[str, str]) -> dict[str, str]:
         """Every node property to set for a lobe with ``options``."""
