@@ -108,9 +108,13 @@ def levenberg_marquardt(
             free = ~(((x <= lower) & (g > 0)) | ((x >= upper) & (g < 0)))
             if not free.any() or np.max(np.abs(g[free]), initial=0.0) <= gtol * max(cost, 1e-300):
                 status, message = "converged_gradient", "gradient vanishes on the free variables"
-                break
-            if ptol > 0.0 and _gauss_newton_decrease(a, g, x, free, lower, upper) <= ptol * cost:
+            elif ptol > 0.0 and _gauss_newton_decrease(a, g, x, free, lower, upper) <= ptol * cost:
                 status, message = "converged_predicted", f"predicted relative decrease below {ptol:g}"
+            if status != "max_iterations":
+                # Converged where it stands: still one report, so a caller's progress shows
+                # a fit that starts at its optimum (a polish from a nearby one often does).
+                if progress is not None:
+                    progress(iteration, cost)
                 break
             while True:
                 h = np.zeros_like(x)

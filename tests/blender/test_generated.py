@@ -97,27 +97,33 @@ def test_glsl_library_compiles_and_runs_in_moderngl(repo_root: Path) -> None:
     assert np.all(np.isfinite(values))
 
 
-#: The Principled BSDF's dielectric albedo estimates (fitting/lobes/native/tables/<set>.json,
-#: measured from Blender), which the GLSL library reads from storage buffers: set -> shape.
-BUFFER_TABLES = {"gen_schlick_4_5": (16, 16, 16), "gen_schlick_5_3": (32, 32, 32)}
+#: The tables the GLSL library reads from storage buffers (fitting/lobes/native/tables/<set>.json:
+#: the Principled BSDF's dielectric albedo estimates, measured from Blender, and the thin film's
+#: sensitivity, computed from the CIE observer): array -> (set, key, shape).
+BUFFER_TABLES = {
+    "texel_gen_schlick_4_5_ggx_gen_schlick_ior_s_data": ("gen_schlick_4_5", "ggx_gen_schlick_ior_s", (16, 16, 16)),
+    "texel_gen_schlick_5_3_ggx_gen_schlick_ior_s_data": ("gen_schlick_5_3", "ggx_gen_schlick_ior_s", (32, 32, 32)),
+    "texel_thin_film_5_0_re_data": ("thin_film_5_0", "re", (3, 512)),
+    "texel_thin_film_5_0_im_data": ("thin_film_5_0", "im", (3, 512)),
+}
 
 
-def _measured(set_name: str) -> np.ndarray:
+def _measured(set_name: str, key: str = "ggx_gen_schlick_ior_s") -> np.ndarray:
     path = Path(__file__).resolve().parents[2] / "fitting" / "lobes" / "native" / "tables" / f"{set_name}.json"
-    return np.array(json.loads(path.read_text())["ggx_gen_schlick_ior_s"], np.float64)
+    return np.array(json.loads(path.read_text())[key], np.float64)
 
 
 def test_glsl_buffer_file_holds_the_measured_tables(repo_root: Path) -> None:
-    """glsl/brdf_lobes_buffers.json: each buffer the library's header names, with the measured
-    entries in float32, x fastest."""
+    """glsl/brdf_lobes_buffers.json: each buffer the library's header names, with the table
+    files' entries in float32, x fastest."""
     buffers = json.loads((repo_root / "glsl" / "brdf_lobes_buffers.json").read_text())["buffers"]
     header = (repo_root / "glsl" / "brdf_lobes.glsl").read_text()
-    assert sorted(b["array"] for b in buffers) == [f"texel_{s}_ggx_gen_schlick_ior_s_data" for s in BUFFER_TABLES]
+    assert sorted(b["array"] for b in buffers) == sorted(BUFFER_TABLES)
     for b in buffers:
-        set_name = b["array"].removeprefix("texel_").removesuffix("_ggx_gen_schlick_ior_s_data")
-        assert tuple(b["shape"]) == BUFFER_TABLES[set_name]
+        set_name, key, shape = BUFFER_TABLES[b["array"]]
+        assert tuple(b["shape"]) == shape
         data = np.array(b["data"], np.float32)
-        assert np.array_equal(data, _measured(set_name).astype(np.float32).ravel())
+        assert np.array_equal(data, _measured(set_name, key).astype(np.float32).ravel())
         assert f"//   binding {b['binding']} ({b['macro']}): {b['array']}, {data.size} floats" in header
         assert f"#define {b['macro']} {b['binding']}\n" in header
 

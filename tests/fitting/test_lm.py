@@ -73,6 +73,16 @@ def test_cancel_keeps_the_best_point():
     assert np.all(np.isfinite(result.x))
 
 
+@pytest.mark.parametrize("ptol", [0.0, 1e-3])
+def test_a_fit_that_starts_at_its_optimum_still_reports_once(ptol):
+    """Rosenbrock from (1, 1): converged before any step (by the gradient, or by the predicted
+    decrease), and the progress hook hears of it with the cost, 0."""
+    calls = []
+    result = levenberg_marquardt(rosenbrock, np.array([1.0, 1.0]), np.full(2, -INF), np.full(2, INF),
+                                 progress=lambda i, c: calls.append((i, c)), ptol=ptol)
+    assert result.status.startswith("converged") and calls == [(1, 0.0)]
+
+
 def test_non_finite_trial_points_are_rejected():
     # The residual overflows beyond x = 1.5, before the minimum at 2: LM must stay finite.
     def fun(x, jacobian):
