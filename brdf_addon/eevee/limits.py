@@ -15,16 +15,18 @@ one fragment shader, and two of the GPU's limits bind the exact material's large
   up to 16. That count falls short of the size Blender 5.3.1 reports for the real networks,
   by an amount that follows the Vector Math and Separate XYZ nodes (not found in the source):
   fitted to three of the exact material's networks that do not link (:data:`MEASURED_EXTRA`),
-  the estimate is within 0.1 % of all three and of a fourth; 5.0.1 needs 1.3 % more
-  (:func:`estimate_margin`). A uniform block may hold 64 KiB (``GL_MAX_UNIFORM_BLOCK_SIZE`` of
-  llvmpipe, and of the usual desktop drivers, not measured here); past it the shader does not
-  link.
+  the estimate is within 0.1 % of all three and of a fourth. Older releases report more for the
+  same networks, by a factor fitted to each (:data:`RELEASE_SCALE`, within 0.1 % of every size
+  measured): 1.3 % more in 5.0.1, 26 % in 4.5.18, 32 % in 4.2.23 (whose networks are smaller).
+  A uniform block may hold 64 KiB (``GL_MAX_UNIFORM_BLOCK_SIZE`` of llvmpipe, and of the usual
+  desktop drivers, not measured here); past it the shader does not link.
 - **Samplers.** Each distinct (image, interpolation, extension) that the network reads is one
   sampler (``gpu_node_graph_add_texture``), beside EEVEE's own in the same shader; together
   they must fit the GPU's fragment-shader texture units
   (``gpu.capabilities.max_textures_frag_get``). Measured on llvmpipe (32 units): in 5.3.1 30
   images link, 31 do not, and EEVEE says "uses too many samplers. (33/32)", so its own are 2;
-  in 5.0.1 32 link and 33 do not ("Too many fragment shader texture samplers"): none.
+  in 4.2.23, 4.5.18 and 5.0.1 32 link and 33 do not ("Too many fragment shader texture
+  samplers"): none.
 
 A material that fails either renders in EEVEE's error colour, with the reason only in the
 console, so :func:`check` refuses it with the reason instead.
@@ -43,20 +45,25 @@ from ...fitting.stack import Stack
 #: ``GL_MAX_UNIFORM_BLOCK_SIZE`` (bytes) of llvmpipe and the usual desktop drivers.
 UNIFORM_BLOCK_BYTES = 65536
 #: Samplers of EEVEE's own in a material's deferred surface shader, by release (measured, module
-#: docs); releases not measured are taken to have as many as 5.3.
-EEVEE_SAMPLERS = {(5, 0): 0, (5, 3): 2}
+#: docs); a release not measured is taken to have the most of them.
+EEVEE_SAMPLERS = {(4, 2): 0, (4, 5): 0, (5, 0): 0, (5, 3): 2}
 #: Fragment-shader texture units where ``gpu.capabilities`` cannot be asked (no GPU context):
 #: llvmpipe's, the smallest of the drivers measured.
 DEFAULT_TEXTURE_UNITS = 32
 #: Bytes per node of these types beyond the count of their inputs, fitted to the sizes Blender
 #: 5.3.1 reports (docs/rendering.md, "Limits": residuals of at most 96 bytes).
 MEASURED_EXTRA = {"ShaderNodeVectorMath": 24, "ShaderNodeSeparateXYZ": 34}
+#: The size each release reports over the count fitted to 5.3.1, fitted to the same networks
+#: there (docs/rendering.md, "Limits"); a release not measured takes the newest measured one
+#: before it.
+RELEASE_SCALE = {(4, 2): 1.318, (4, 5): 1.2585, (5, 0): 1.013, (5, 3): 1.0}
 #: The release whose networks :data:`MEASURED_EXTRA` was fitted to.
 FITTED_RELEASE = (5, 3)
-#: Bytes an estimate may be short by there (the fit's residuals, rounded up), and the fraction
-#: elsewhere: on 5.0.1 the same networks need 1.3 % more than the estimate (14 and 15 lights:
-#: 66,160 and 70,864 bytes against 65,328 and 69,952).
+#: Bytes an estimate may be short by there (the fit's residuals, rounded up); the fraction by
+#: which it may be short in the other releases measured (their scale's residuals, at most
+#: 0.1 %, rounded up), and in releases not measured.
 ESTIMATE_MARGIN = 128
+MEASURED_RELEASE_MARGIN = 0.002
 OTHER_RELEASE_MARGIN = 0.02
 #: Socket types whose unlinked value is a uniform.
 _UNIFORM_TYPES = {"RGBA", "VECTOR", "VALUE"}
@@ -90,16 +97,28 @@ class ShaderCost:
         return reasons
 
 
+def _release() -> tuple[int, int]:
+    return tuple(bpy.app.version[:2])
+
+
+def _release_scale() -> float:
+    """:data:`RELEASE_SCALE` of the running release, or of the newest measured release before it
+    (the oldest measured where none is)."""
+    older = [release for release in RELEASE_SCALE if release <= _release()]
+    return RELEASE_SCALE[max(older) if older else min(RELEASE_SCALE)]
+
+
 def eevee_samplers() -> int:
     """The samplers of EEVEE's own in a material's shader in the running release."""
-    return EEVEE_SAMPLERS.get(tuple(bpy.app.version[:2]), EEVEE_SAMPLERS[FITTED_RELEASE])
+    return EEVEE_SAMPLERS.get(_release(), max(EEVEE_SAMPLERS.values()))
 
 
 def estimate_margin(uniform_bytes: int) -> int:
     """Bytes by which an estimate of ``uniform_bytes`` may fall short in the running release."""
-    if tuple(bpy.app.version[:2]) == FITTED_RELEASE:
+    if _release() == FITTED_RELEASE:
         return ESTIMATE_MARGIN
-    return math.ceil(OTHER_RELEASE_MARGIN * uniform_bytes)
+    return math.ceil((MEASURED_RELEASE_MARGIN if _release() in RELEASE_SCALE else OTHER_RELEASE_MARGIN)
+                     * uniform_bytes)
 
 
 def texture_units_available() -> int:
@@ -119,8 +138,8 @@ def shader_cost(tree: bpy.types.NodeTree) -> ShaderCost:
     _count(tree, uniforms, images)
     floats = uniforms["VALUE"] + 1  # + the Cryptomatte hash
     vec3 = uniforms["VECTOR"]
-    size = 16 * (uniforms["RGBA"] + vec3) + 4 * max(floats - vec3, 0)
-    return ShaderCost(16 * math.ceil((size + uniforms["extra"]) / 16), len(images))
+    size = 16 * (uniforms["RGBA"] + vec3) + 4 * max(floats - vec3, 0) + uniforms["extra"]
+    return ShaderCost(16 * math.ceil(size * _release_scale() / 16), len(images))
 
 
 def _count(tree: bpy.types.NodeTree, uniforms: Counter, images: set) -> None:

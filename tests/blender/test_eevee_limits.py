@@ -5,10 +5,11 @@ albedo tables read as images), on the sphere-on-plinth. Each point light calls t
 function once, so the lights step the network's uniform block past EEVEE's 64 KiB: the renders
 show where EEVEE stops linking the shader (the object in its error colour, magenta, and the
 size in the console), and :func:`brdf_addon.eevee.limits.shader_cost` must put the limit
-between the same two networks and name within 0.5 % (2 % outside 5.3, whose networks it was
-fitted to) the size EEVEE reports. Measured on llvmpipe (docs/rendering.md, "Limits"): in
-5.3.1 12 and 14 lights link, 15 and 16 do not (16 lights: 74,672 bytes); in 5.0.1 14 do not. The sky with its prefiltered maps and occlusion alone needs
-76,736 bytes; Set Up Rendering refuses it and leaves the material as it was.
+between the same two networks and name within 0.5 % the size EEVEE reports. Measured on
+llvmpipe (docs/rendering.md, "Limits"): the most lights that link are 14 in 5.3.1 (15: 70,016
+bytes), 13 in 5.0.1 (14: 66,160), 11 in 4.5.18 (12: 70,528) and 13 in 4.2.23 (14: 68,064). The
+sky with its prefiltered maps and occlusion alone needs 76,736 bytes in 5.3.1; Set Up Rendering
+refuses it and leaves the material as it was.
 """
 
 from __future__ import annotations
@@ -26,6 +27,9 @@ from tests.blender.render_harness import module
 SIZE = 8
 #: Blender's console line for a uniform block that does not fit.
 TOO_BIG = re.compile(r"Uniform block _?node_tree too big \((\d+)/65536\)")
+#: EEVEE's line for a shader with more samplers than texture units: "uses too many samplers" in
+#: 5.3.1, "Too many fragment shader texture samplers" before (and no other line in 4.2.23).
+TOO_MANY_SAMPLERS = re.compile(r"(?i)too many (fragment shader texture )?samplers")
 ERROR_COLOUR = (1.0, 0.0, 1.0)
 
 
@@ -55,8 +59,8 @@ def _stack():
     return module("brdf_addon.lab.native_nodes").diffuse_glossy()
 
 
-#: The most point lights whose network links: 14 in 5.3.1, 13 in 5.0.1 (14 need 66,160 bytes there).
-MOST_LIGHTS = 14 if bpy.app.version >= (5, 3, 0) else 13
+#: The most point lights whose network links, by release (measured, module docs).
+MOST_LIGHTS = {(4, 2): 13, (4, 5): 11, (5, 0): 13, (5, 3): 14}[bpy.app.version[:2]]
 
 
 @pytest.mark.parametrize(("lights", "links"), [(MOST_LIGHTS, True), (MOST_LIGHTS + 1, False)])
@@ -80,7 +84,7 @@ def test_the_estimate_puts_the_limit_where_eevee_does(wb, tmp_path, capfd, monke
     assert bool(limits.ShaderCost(cost.uniform_bytes, 0).over(texture_units=10**6)) == (not links)
     if not links:
         reported = int(TOO_BIG.search(log).group(1))
-        assert cost.uniform_bytes == pytest.approx(reported, rel=0.005 if bpy.app.version >= (5, 3, 0) else 0.02)
+        assert cost.uniform_bytes == pytest.approx(reported, rel=0.005)
 
 
 def test_set_up_rendering_refuses_what_eevee_cannot_compile_and_keeps_the_material(wb, sky):
@@ -103,9 +107,10 @@ def test_set_up_rendering_refuses_what_eevee_cannot_compile_and_keeps_the_materi
     assert set(bpy.data.materials.keys()) == materials and set(bpy.data.node_groups.keys()) == groups
 
 
-#: The most distinct images a network may read on llvmpipe's 32 texture units: 30 beside EEVEE's
-#: own two in 5.3.1, all 32 in 5.0.1.
-MOST_IMAGES = 30 if bpy.app.version >= (5, 3, 0) else 32
+#: The most distinct images a network may read on llvmpipe's 32 texture units, by release
+#: (measured): 30 beside EEVEE's own two in 5.3.1, all 32 in 4.2.23, 4.5.18 and
+#: 5.0.1.
+MOST_IMAGES = {(4, 2): 32, (4, 5): 32, (5, 0): 32, (5, 3): 30}[bpy.app.version[:2]]
 
 
 @pytest.mark.parametrize(("images", "links"), [(MOST_IMAGES, True), (MOST_IMAGES + 1, False)])
@@ -134,8 +139,9 @@ def test_the_sampler_count_puts_the_limit_where_eevee_does(wb, tmp_path, capfd, 
     tree.links.new(emission.outputs[0], tree.nodes.new("ShaderNodeOutputMaterial").inputs["Surface"])
     render_scene.assign(objects, material)
     capfd.readouterr()
-    render_scene.render(scene, tmp_path / "samplers.exr")
+    pixels = render_scene.render(scene, tmp_path / "samplers.exr").pixels
     log = "".join(capfd.readouterr())
     units = limits.texture_units_available()  # asked after a render: EEVEE has made the GPU context
-    assert ("too many samplers" not in log) == links
+    surface = pixels[pixels[..., 3] > 0][:, :3]
+    assert np.allclose(surface, ERROR_COLOUR) == (not links) == bool(TOO_MANY_SAMPLERS.search(log))
     assert bool(limits.shader_cost(tree).over(units)) == (not links)
