@@ -105,8 +105,9 @@ def test_principled_keeps_the_specular_estimate_of_a_coat_blacked_channel(setup:
     Specular Tint, at an IOR of 4.5 to 8, whose dielectric Fresnel dips below its F0 at views
     up to 65 to 83 degrees: there 4.5 and 5.0 still see red's F0 at the view, keep the specular
     layer's estimate and darken green and blue below it (5.3 always keeps it). 2,000 of the
-    harness's pairs, the other sockets drawn as it draws them but Metallic 0 and Specular IOR
-    Level 0.5; asserted as the random set-ups are, and the case is met: with the estimate
+    harness's pairs, the other sockets drawn as it draws them but Metallic 0, Specular IOR
+    Level 0.5 and no thin film (under a film the estimate is each channel's own Fresnel, not
+    this one; 4.2 and 4.5 have films too); asserted as the random set-ups are, and the case is met: with the estimate
     dropped the lobe would be more than 1 % off in green or blue on over 50 pixels (85 with
     ``multi_ggx`` in 5.0.1)."""
     import bpy
@@ -121,6 +122,7 @@ def test_principled_keeps_the_specular_estimate_of_a_coat_blacked_channel(setup:
     wi, wo, params = h.draw_cases(variant, n, rng)
     params["metallic"] = np.zeros(n, np.float32)
     params["ior_level"] = np.full(n, 0.5, np.float32)
+    params["thin_film_thickness"] = np.zeros(n, np.float32)
     params["ior"] = rng.uniform(4.5, 8.0, n).astype(np.float32)
     params["specular_tint"] = np.zeros((n, 3), np.float32)
     params["specular_tint"][:, 0] = rng.uniform(0.3, 1.0, n)

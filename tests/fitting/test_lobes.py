@@ -81,8 +81,10 @@ def lafortune_base(wi, wo, params):
 
 #: Parameters felt on fewer points than most: the Principled's channel and its Specular Tint
 #: channels enter only under a film (half the points), each tint channel only where its
-#: channel's estimate is the largest of three.
+#: channel's estimate is the largest of three. 4.2 and 4.5's film lies on the specular layer
+#: alone (no metallic film), its channel felt on about half as many points.
 FELT_SHARE = {"channel": 0.1, "specular_tint_0": 0.05, "specular_tint_1": 0.05, "specular_tint_2": 0.05}
+FELT_SHARE_SPECULAR_FILM = {**FELT_SHARE, "channel": 0.05}
 
 
 @pytest.mark.parametrize("case", LOBE_CASES, ids=case_id)
@@ -149,7 +151,8 @@ def test_gradient_matches_central_differences(case):
             continue
         # The check is not empty: enough points have a derivative above the floor.
         # (1e-7: d ln f / d ln q > 0.01, which an F82 edge tint, felt only near grazing, passes.)
-        assert np.mean(np.abs(fd) > 1e-7 * scale / h) > FELT_SHARE.get(name, 0.2)
+        felt = FELT_SHARE_SPECULAR_FILM if options.get("blender") in ("4_2", "4_5") else FELT_SHARE
+        assert np.mean(np.abs(fd) > 1e-7 * scale / h) > felt.get(name, 0.2)
 
 
 # ---------------------------------------------------------------------------------------------

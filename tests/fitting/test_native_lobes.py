@@ -241,6 +241,9 @@ def test_forms_follow_the_release():
     assert versions.form("blender_metallic_conductor", (5, 0, 1)) == "5_0"
     assert versions.form("blender_metallic_conductor", (5, 3, 1)) == "5_3"
     assert versions.options_for("blender_metallic_f82", (5, 0)) == {"blender": "4_5"}
+    # The Principled's 5.0 is 4.5's closure with 5.0's thin film.
+    assert [versions.form("blender_principled", v) for v in ((4, 2, 23), (4, 5, 18), (5, 0, 1), (5, 3, 1))] == [
+        "4_2", "4_5", "5_0", "5_3"]
     with pytest.raises(ValueError):
         versions.form("blender_metallic_f82", (4, 2, 23))
 
@@ -413,9 +416,10 @@ def test_channel_maxima_leave_out_channels_a_full_coat_blacks_out():
 # Thin films (fitting/lobes/native/thin_film.py): limits the Airy sum must reach exactly
 
 
+@pytest.mark.parametrize("form", ["5_0", "4_2"])
 @pytest.mark.parametrize("thickness", [100.0, 350.0, 800.0])
 @pytest.mark.parametrize("channel", [0.0, 1.0, 2.0])
-def test_thin_film_limits(thickness, channel):
+def test_thin_film_limits(thickness, channel, form):
     from fitting.lobes.native import thin_film
     from fitting.lobes.native.cycles import conductor
 
@@ -433,10 +437,13 @@ def test_thin_film_limits(thickness, channel):
         r_p = (eta * cos - cos_t) / (eta * cos + cos_t)
         return 0.5 * (r_s**2 + r_p**2)
 
-    # A film of the base's own index is no second interface: the top one's Fresnel alone.
-    np.testing.assert_allclose(film(thin_film.dielectric, 1.5, 1.5), bare(1.5), rtol=1e-12)
+    # A film of the base's own index is no second interface: the top one's Fresnel alone (in
+    # 4.2's form: in XYZ, taken to RGB by a matrix that keeps the white point's grey).
+    np.testing.assert_allclose(film(thin_film.dielectric, 1.5, 1.5, form), bare(1.5), rtol=1e-12)
     # A film of air's index is no first interface: the base's Fresnel, dielectric or conductor.
-    np.testing.assert_allclose(film(thin_film.dielectric, 1.0, 2.0), bare(2.0), rtol=1e-12)
+    np.testing.assert_allclose(film(thin_film.dielectric, 1.0, 2.0, form), bare(2.0), rtol=1e-12)
+    if form == "4_2":
+        return  # 4.2 to 4.5 have films on dielectric bases only
     metal = evaluate(lambda c: conductor(c, 0.2, 3.0), c=cos)
     np.testing.assert_allclose(film(thin_film.conductor, 1.0, 0.2, 3.0), metal, rtol=1e-9)
 

@@ -1,9 +1,9 @@
 """Blender's Principled BSDF, one colour channel: ``blender_principled`` (Cycles
 ``svm/closure.h`` CLOSURE_BSDF_PRINCIPLED_ID; transmission, subsurface and emission at their
 defaults: 0). Option ``blender``: ``"4_2"`` (4.2: no Diffuse Roughness socket, a coat
-neither energy-compensated nor estimated from a table), ``"4_5"`` (4.5 and 5.0) or ``"5_3"`` (5.3,
-which rebuilt the layering: ``principled_bsdf_emission``, ``bsdf_coat_setup``,
-``closure_layer_albedo``).
+neither energy-compensated nor estimated from a table), ``"4_5"`` (4.5), ``"5_0"`` (5.0: 4.5's
+closure with 5.0's thin film) or ``"5_3"`` (5.3, which rebuilt the layering:
+``principled_bsdf_emission``, ``bsdf_coat_setup``, ``closure_layer_albedo``).
 
 Cycles builds it as layers, top down, each weighting what lies below by one minus the layer's
 albedo estimate, w starting at 1:
@@ -38,8 +38,9 @@ albedo estimate, w starting at 1:
 In 4.2 a microfacet layer is a mirror (f = 0 for a point light) up to alpha_x alpha_y = 5e-7, in
 4.5 and later up to 2e-10, as for the Glossy BSDF.
 
-**Thin film** (Thin Film Thickness above 0.1 nm; 5.0's film, :mod:`.thin_film`): the metallic
-layer's Fresnel is the film's over its F82 base, and the specular layer exists even where its IOR
+**Thin film** (Thin Film Thickness above 0.1 nm, :mod:`.thin_film`: 4.2 and 4.5 its form "4_2",
+5.0 and 5.3 "5_0"): from 5.0 the metallic layer's Fresnel is the film's over its F82 base (4.2
+and 4.5 leave the metal bare), and the specular layer exists even where its IOR
 comes out 1: its Fresnel is the film's over the dielectric of that IOR, F, scaled towards the
 tinted F0 by mix(1, F0 tint / F0_real, saturate((F - 1) / (F0_real - 1))) (where F0_real > 1e-5).
 No table estimates a film's albedo: the layer's estimate is that Fresnel at the view, and its
@@ -102,9 +103,6 @@ NODE = NodeSpec(
     options={"distribution": ("distribution", {"multi_ggx": "MULTI_GGX", "ggx": "GGX"})},
     colour=("base_color", "specular_tint", "coat_tint", "sheen_tint"),
     absent={"4_2": ("diffuse_roughness",)},  # the socket is new in 4.3
-    # 4.2 to 4.5 have the film sockets and another film (a Gaussian fit of the CIE functions, in
-    # XYZ): not written.
-    since={"thin_film_thickness": (5, 0), "thin_film_ior": (5, 0)},
 )
 
 PARAMS = (
@@ -191,7 +189,11 @@ def albedo_estimate(ax, ay, cos_o, eta, f0, form: str):
 
 
 def brdf(wi, wo, p, opt):
+    # 5.0 is 4.5's closure with 5.0's thin film, 4.2 and 4.5 share theirs (on the specular layer
+    # alone).
     form, multi = opt[versions.OPTION], opt["distribution"] == "multi_ggx"
+    film_form = "4_2" if form in ("4_2", "4_5") else "5_0"
+    form = "4_5" if form == "5_0" else form
     rebuilt = form == "5_3"  # 5.3's layering (bsdf_coat_setup, closure_layer_albedo)
     early = form == "4_2"  # 4.2's coat (no compensation, no table) and Lambert diffuse
     singular = ROUGHNESS_SQ_THRESH_4_2 if early else ROUGHNESS_SQ_THRESH
@@ -237,8 +239,10 @@ def brdf(wi, wo, p, opt):
     f0_metal = saturate(p["base_color"])
     b = f82_b_from_tint(f0_metal, m.min(p["specular_tint"], 1.0))
     film = thin_film.on(p)
-    metal_film = thin_film.f82_tint(p, cos_d, f0_metal, f82(F82_COS, f0_metal, b))
-    metal_f = m.select(film, metal_film, f82(cos_d, f0_metal, b)) * metal_ss
+    metal_f = f82(cos_d, f0_metal, b)
+    if film_form == "5_0":  # 4.2 to 4.5 leave the metal bare
+        metal_f = m.select(film, thin_film.f82_tint(p, cos_d, f0_metal, f82(F82_COS, f0_metal, b)), metal_f)
+    metal_f = metal_f * metal_ss
     if multi:
         metal_f = metal_f * ggx_energy_compensation(ax, ay, mu, f82_average(f0_metal, b), form)
     metal_on = m.gt(p["metallic"], WEIGHT_CUTOFF)
@@ -256,7 +260,7 @@ def brdf(wi, wo, p, opt):
     def film_fresnel(cos_i, f0_tinted, channel):
         """The film's Fresnel over the layer's dielectric, scaled towards the tinted F0
         (``generalized_schlick_fresnel``)."""
-        value = thin_film.dielectric({**p, "channel": channel}, cos_i, eta)
+        value = thin_film.dielectric({**p, "channel": channel}, cos_i, eta, film_form)
         scale = mix(1.0, f0_tinted / m.max(f0_real, m.TINY), saturate((value - 1.0) / (f0_real - 1.0)))
         return m.select(m.gt(f0_real, 1e-5), value * scale, value)
 
@@ -319,7 +323,7 @@ LOBE = LobeType(
     energy="Layers weighted by one minus the albedo of the layers above: albedo about at most 1 for colours <= 1 "
     "(the estimates are Cycles' tables, not exact integrals).",
     albedo_bound=None,
-    options={"distribution": ("multi_ggx", "ggx"), versions.OPTION: ("4_5", "4_2", "5_3")},
+    options={"distribution": ("multi_ggx", "ggx"), versions.OPTION: ("4_5", "4_2", "5_0", "5_3")},
     widths=("roughness", "coat_roughness", "sheen_roughness"),
     switches=("specular_tint_max_all",),
     isotropic_when=lambda q: q["anisotropic"] == 0.0,

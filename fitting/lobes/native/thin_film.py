@@ -1,7 +1,9 @@
-"""Cycles' thin-film Fresnel (5.0 and later), written once over the math interface: the
-reflectance of a dielectric film of Thin Film Thickness (nm) and Thin Film IOR on a dielectric,
-a conductor or an F82-Tint base, for one colour channel (``fresnel_iridescence_channel`` in
-``kernel/closure/bsdf_util.h``, read from the sources bpy 5.0.1 and 5.3.1 ship; the same there).
+"""Cycles' thin-film Fresnel, written once over the math interface: the reflectance of a
+dielectric film of Thin Film Thickness (nm) and Thin Film IOR on a dielectric, a conductor or an
+F82-Tint base, for one colour channel (``fresnel_iridescence`` in ``kernel/closure/bsdf_util.h``,
+read from the sources bpy 4.2.23, 4.5.18, 5.0.1 and 5.3.1 ship). Two forms (:data:`FORMS`):
+``"5_0"`` (5.0 and later, ``fresnel_iridescence_channel``; any base) and ``"4_2"`` (4.2 to 4.5,
+the same in both; a dielectric base only, the Principled's specular layer).
 
 Belcour and Barla (2017, "A Practical Extension to Microfacet Theory for the Modeling of Varying
 Iridescence", eq. 10) sum the film's multiple reflections as a Fourier series in the optical path
@@ -13,13 +15,23 @@ spectral sensitivity in closed form:
 
 per polarisation (s, p) with R12 and R23 the reflectances of the top (air to film) and bottom
 (film to base) interfaces, T121 = 1 - R12, and phasor = exp(i (phi23 + phi21)) their phase
-shifts; the result is the mean of the two, saturated. S_c is the Fourier transform of channel
+shifts; the result is the mean of the two, saturated. In 5.0, S_c is the Fourier transform of channel
 c's sensitivity in wavenumber, a table (``tables/thin_film_5_0.json``, made by
 ``bench/thin_film_table.py`` from the CIE 1931 observer and Blender's default scene-linear
 space, Linear Rec.709) read as Cycles reads it, linear between 512 OPDs from 0 to
 60000 / (2 pi) nm. Below 1 nm the film's index blends to the ambient one (smoothstep); total
 internal reflection at either interface gives 1. The ambient medium is air (index 1): the
 closures here are reflections seen from outside.
+
+4.2 to 4.5 (``iridescence_lookup_sensitivity``) sum the series in CIE XYZ instead, with the
+Gaussian fit of the CIE functions' transforms of Belcour and Barla's reference code: for XYZ
+component j, G_j(OPD) = a_j sqrt(2 pi v_j) cos(mu_j phi) exp(-v_j phi^2) / 1.0685e-7 at
+phi = 2 pi OPD 1e-9 (X with a second Gaussian), the phasor being real there (a dielectric base:
+phases 0 or pi). The XYZ result is multiplied by the working space's white point (illuminant E
+to it, "just multiply by the white point") and taken to RGB by the working space's matrix,
+Linear Rec.709's (:data:`XYZ_TO_REC709`), then saturated: channel c is the sum with
+S_c = sum_j M[c, j] w_j G_j, w = M^-1 (1, 1, 1) (its rows sum to 1, so the first terms pass
+unchanged). The film's index blends to air's below 30 nm (smoothstep), not 1 nm.
 
 Which channel a lobe is enters as the parameter ``channel`` (0 red, 1 green, 2 blue): the
 sensitivities differ per channel, while every other parameter of a native lobe is the
@@ -41,6 +53,21 @@ THICKNESS_CUTOFF = 0.10000000149011612
 #: The table's OPD range: it covers 0 to 60000 / (2 pi) nm in 512 entries.
 _OPD_SCALE = 2.0 * math.pi / 60000.0
 _SET = "thin_film_5_0"
+#: The film's forms, the first release of each: 4.2 to 4.5 the Gaussian XYZ fit, 5.0 the table.
+FORMS = ("4_2", "5_0")
+#: Below this thickness (nm) the film's index blends to air's, by form.
+_BLEND = {"4_2": 30.0, "5_0": 1.0}
+#: CIE XYZ (D65) -> Linear Rec.709, as Blender's OCIO config writes it (``Linear Rec.709``'s
+#: ``from_scene_reference`` after ``ACES-AP0_to_CIE-XYZ-D65_BFD``), 4.2 to 5.3 alike.
+XYZ_TO_REC709 = ((3.2409699, -1.5373832, -0.4986108),
+                 (-0.9692436, 1.8759675, 0.0415551),
+                 (0.0556301, -0.2039770, 1.0569715))
+#: 4.2's Gaussian fit per XYZ component: (amplitude, mean, variance), and X's second Gaussian
+#: (its amplitude already times sqrt(2 pi v)); all divided by the norm.
+_GAUSSIANS = ((5.4856e-13, 1.6810e06, 4.3278e09), (4.4201e-13, 1.7953e06, 9.3046e09),
+              (5.2481e-13, 2.2084e06, 6.6121e09))
+_GAUSSIAN_X2 = (1.64408e-8, 2.2399e06, 4.5282e09)
+_GAUSSIAN_NORM = 1.0685e-7
 
 PARAMS = (
     Param("thin_film_thickness", 0.0, 0.0, 100000.0, "the Thin Film Thickness socket, in nm: 0 (at most 0.1) "
@@ -60,6 +87,31 @@ def _sensitivity(channel, opd) -> tuple[m.Expr, m.Expr]:
     """(Re, Im) of S_c at ``opd`` (nm), the table read at 2 pi OPD / 60000 and row ``channel``."""
     x, row = opd * _OPD_SCALE, channel * 0.5
     return tables.lookup(_SET, "re", x, row), tables.lookup(_SET, "im", x, row)
+
+
+def _xyz_weights() -> tuple[tuple[float, ...], ...]:
+    """M diag(w), w = M^-1 (1, 1, 1): XYZ to the working space after the white point."""
+    import numpy as np
+
+    matrix = np.array(XYZ_TO_REC709)
+    return tuple(tuple(row) for row in (matrix * np.linalg.solve(matrix, np.ones(3))).tolist())
+
+
+def _sensitivity_4_2(channel, opd) -> tuple[m.Expr, m.Expr]:
+    """(S_c, 0) at ``opd`` (nm) from the Gaussian fit in XYZ taken to channel ``channel`` (a
+    real phasor, a dielectric base's, reads the real part alone)."""
+    phase = opd * (2.0 * math.pi * 1e-9)
+    phase_sq = phase * phase
+    xyz = [a * math.sqrt(2.0 * math.pi * v) / _GAUSSIAN_NORM * m.cos(mu * phase) * m.exp(-v * phase_sq)
+           for a, mu, v in _GAUSSIANS]
+    a, mu, v = _GAUSSIAN_X2
+    xyz[0] = xyz[0] + a / _GAUSSIAN_NORM * m.cos(mu * phase) * m.exp(-v * phase_sq)
+    rows = [sum((w * g for w, g in zip(row[1:], xyz[1:])), row[0] * xyz[0]) for row in _xyz_weights()]
+    # Linear between the channels, as 5.0's table is read between its rows.
+    return mix(mix(rows[0], rows[1], saturate(channel)), rows[2], saturate(channel - 1.0)), m.const(0.0)
+
+
+_SENSITIVITY = {"4_2": _sensitivity_4_2, "5_0": _sensitivity}
 
 
 def _dielectric_polarized(cos_i, eta):
@@ -104,8 +156,9 @@ def _unit(re, im):
     return m.select(zero, 1.0, re / m.max(mag, m.TINY)), m.select(zero, 0.0, im / m.max(mag, m.TINY))
 
 
-def _airy(channel, r12, r23, opd, phasor):
-    """One polarisation's Airy sum to third order (``iridescence_airy_summation_channel``)."""
+def _airy(sensitivity, channel, r12, r23, opd, phasor):
+    """One polarisation's Airy sum to third order (``iridescence_airy_summation_channel``) with
+    the form's ``sensitivity``."""
     t121 = 1.0 - r12
     r123 = r12 * r23
     root = m.safe_sqrt(r123)
@@ -115,42 +168,45 @@ def _airy(channel, r12, r23, opd, phasor):
     acc_re, acc_im = phasor
     for order in (1, 2, 3):
         cm = cm * root
-        s_re, s_im = _sensitivity(channel, order * opd)
+        s_re, s_im = sensitivity(channel, order * opd)
         total = total + cm * 2.0 * (acc_re * s_re + acc_im * s_im)
         acc_re, acc_im = acc_re * phasor[0] - acc_im * phasor[1], acc_re * phasor[1] + acc_im * phasor[0]
     return total
 
 
-def _film_ior(p):
-    """The film's index, blended towards air's below 1 nm."""
-    d = p["thin_film_thickness"]
-    t = saturate(d)
+def _film_ior(p, form):
+    """The film's index, blended towards air's below the form's 1 or 30 nm."""
+    d, blend = p["thin_film_thickness"], _BLEND[form]
+    t = saturate(d / blend)
     blended = mix(1.0, p["thin_film_ior"], t * t * (3.0 - 2.0 * t))
-    return m.select(m.gt(1.0, d), blended, m.max(p["thin_film_ior"], 1e-5))
+    return m.select(m.gt(blend, d), blended, m.max(p["thin_film_ior"], 1e-5))
 
 
-def _reflectance(p, cos_i, bottom):
+def _reflectance(p, cos_i, bottom, form="5_0"):
     """The film's reflectance at cos_i over the base whose interface ``bottom`` gives
-    (R23_s, R23_p, phasor23_s, phasor23_p, tir) from the film's index and its refracted cosine."""
-    film = _film_ior(p)
+    (R23_s, R23_p, phasor23_s, phasor23_p, tir) from the film's index and its refracted cosine,
+    in the film's ``form``."""
+    film = _film_ior(p, form)
     r12_s, r12_p, cos_2, sign_s, sign_p, tir12 = _dielectric_polarized(m.max(cos_i, 0.0), film)
     r23_s, r23_p, ph23_s, ph23_p, tir23 = bottom(film, cos_2)
     opd = 2.0 * film * p["thin_film_thickness"] * cos_2
     # exp(i (phi23 + phi21)): phi21 = phi12 + pi, a sign on the top interface's real phasor.
     phasor_s = (-sign_s * ph23_s[0], -sign_s * ph23_s[1])
     phasor_p = (-sign_p * ph23_p[0], -sign_p * ph23_p[1])
-    value = saturate(0.5 * (_airy(p["channel"], r12_s, r23_s, opd, phasor_s)
-                            + _airy(p["channel"], r12_p, r23_p, opd, phasor_p)))
+    sensitivity = _SENSITIVITY[form]
+    value = saturate(0.5 * (_airy(sensitivity, p["channel"], r12_s, r23_s, opd, phasor_s)
+                            + _airy(sensitivity, p["channel"], r12_p, r23_p, opd, phasor_p)))
     return m.select(m.gt(tir12 + tir23, 0.0), 1.0, value)
 
 
-def dielectric(p, cos_i, eta):
-    """The film's reflectance over a dielectric of index ``eta`` (relative to air)."""
+def dielectric(p, cos_i, eta, form="5_0"):
+    """The film's reflectance over a dielectric of index ``eta`` (relative to air), in the
+    film's ``form`` (:data:`FORMS`)."""
     def bottom(film, cos_2):
         r_s, r_p, _, sign_s, sign_p, tir = _dielectric_polarized(cos_2, eta / film)
         return r_s, r_p, (sign_s, 0.0), (sign_p, 0.0), tir
 
-    return _reflectance(p, cos_i, bottom)
+    return _reflectance(p, cos_i, bottom, form)
 
 
 def conductor(p, cos_i, n, k):

@@ -35,8 +35,10 @@ FORMS: dict[str, tuple[tuple[tuple[int, int], str], ...]] = {
     # albedo estimate is its Fresnel at the view; 4.5: Oren-Nayar diffuse, the coat compensated
     # and estimated from the dielectric table. 5.3: the coat weighs the layers below by its
     # estimate alone (OpenPBR's coat), the specular layer by its own channel's Multiscatter
-    # darkening times the largest estimate; the estimate table 32^3 by sqrt(cos).
-    "blender_principled": (((4, 2), "4_2"), ((4, 5), "4_5"), ((5, 3), "5_3")),
+    # darkening times the largest estimate; the estimate table 32^3 by sqrt(cos). Thin films:
+    # 4.2 and 4.5 on the specular layer, a Gaussian fit of the CIE functions in XYZ; 5.0 (4.5's
+    # closure otherwise) on the metallic layer too, the CIE table in the working space.
+    "blender_principled": (((4, 2), "4_2"), ((4, 5), "4_5"), ((5, 0), "5_0"), ((5, 3), "5_3")),
 }
 
 OPTION = "blender"
