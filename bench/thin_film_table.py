@@ -34,12 +34,13 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from fitting.lobes.native import thin_film
+
 OUT = Path(__file__).resolve().parents[1] / "fitting" / "lobes" / "native" / "tables" / "thin_film_5_0.json"
-#: CIE XYZ (D65) -> Linear Rec.709, as Blender's OCIO config writes it (``Linear Rec.709``'s
-#: ``from_scene_reference`` after ``ACES-AP0_to_CIE-XYZ-D65_BFD``).
-XYZ_TO_REC709 = np.array([[3.2409699, -1.5373832, -0.4986108],
-                          [-0.9692436, 1.8759675, 0.0415551],
-                          [0.0556301, -0.2039770, 1.0569715]])
+#: CIE XYZ (D65) -> Linear Rec.709 (the film's 4.2 form converts with the same matrix).
+XYZ_TO_REC709 = np.array(thin_film.XYZ_TO_REC709)
 #: Samples of the wavenumber grid (a real FFT of them has 512 terms) and its end (1 / um).
 SAMPLES = 1022
 END = np.pi * (SAMPLES - 1) / 60.0
