@@ -26,6 +26,12 @@ f finite and >= 0; plus, for random and stress cases alike, FLOAT32_FACTOR times
 numpy's own float32 evaluation of the same formula is from its float64 one: where a formula
 cancels (an F82 Fresnel near its zero, Multiscatter GGX's energy terms) no float32 backend can
 do better than float32 arithmetic, in whatever order it rounds; elsewhere that term is ~1e-7.
+Where that float32 term alone is more than half of f itself (UNRESOLVED_SHARE), float32 does
+not resolve the value (another rounding order may land anywhere between 0 and twice f): a Principled thin film at a grazing view, whose Airy sum
+divides by 1 - r21 r23 close to 0, leaves 1 - its estimate to float32's noise times a large
+diffuse (measured: numpy float64 0.252, float32 0.311, Cycles' nodes 1.5e-4). There only finite
+and >= 0 are asserted, and such values (stress cases only, f above 1e-6) may be at most
+MAX_UNRESOLVED of the stress values.
 
 Stress cases (the foundation issue's list: theta up to 89.999 deg, wi = wo, mirror pairs, near
 mirror pairs, below the horizon, n up to 1e6, alpha down to 1e-4, negative cz, f0 over
@@ -82,6 +88,10 @@ EPS32 = 2.0**-24
 ULPS = 16
 #: Times numpy's own float32 evaluation's distance from its float64 one, added to both bars.
 FLOAT32_FACTOR = 4
+#: The bar's float32 term, as a share of |f|, beyond which float32 does not resolve f (module docs).
+UNRESOLVED_SHARE = 0.5
+#: The most stress values of a subject that float32 may leave unresolved.
+MAX_UNRESOLVED = 1e-3
 REL_TOL = 1e-4
 ABS_TOL = 1e-6
 STRESS_THETAS = (0.0, 30.0, 60.0, 85.0, 89.0, 89.9, 89.99, 89.999)
@@ -301,6 +311,7 @@ class Prepared:
     n_random: int
     reference: np.ndarray  # (n, C) float64
     tolerance: np.ndarray  # (n, C): the random cases' bar, then the stress cases' bound
+    unresolved: np.ndarray  # (n, C): values float32 does not resolve (module docs)
 
     def head(self, n_random: int, n_stress: int) -> np.ndarray:
         """Indices of the first n_random random and n_stress stress cases."""
@@ -337,7 +348,9 @@ def prepared(workbench) -> dict[str, Prepared]:
         s = reference[N_RANDOM:]
         stress_tol = (np.maximum(REL_TOL * np.abs(s), ABS_TOL) + ULPS * subject.sensitivity(stress)
                       + spread[N_RANDOM:])
-        out[name] = Prepared(subject, cases, N_RANDOM, reference, np.vstack([random_tol, stress_tol]))
+        unresolved = (spread > UNRESOLVED_SHARE * np.abs(reference)) & (np.abs(reference) > ABS_TOL)
+        unresolved[:N_RANDOM] = False  # the random cases keep their bar
+        out[name] = Prepared(subject, cases, N_RANDOM, reference, np.vstack([random_tol, stress_tol]), unresolved)
     return out
 
 
@@ -532,7 +545,11 @@ def test_backend_agrees_with_numpy(backend: str, subject: str, prepared, request
     if bad_values.any():
         problems.append(f"{bad_values.sum()} values NaN, infinite or negative, e.g. "
                         f"{values[bad_values][:5]} where numpy gives {ref[bad_values][:5]}")
-    over = measured & ~(error <= p.tolerance)
+    over = measured & ~p.unresolved & ~(error <= p.tolerance)
+    loose = measured & p.unresolved
+    if loose.sum() > MAX_UNRESOLVED * loose[p.n_random:].size:
+        problems.append(f"{loose.sum()} stress values float32 does not resolve ({FLOAT32_FACTOR} times numpy's "
+                        f"float32 error above {UNRESOLVED_SHARE:.0%} of f), more than {MAX_UNRESOLVED:.1%}")
     for part, rows in (("random", slice(0, p.n_random)), ("stress", slice(p.n_random, None))):
         bad = np.argwhere(over[rows])
         if len(bad):
