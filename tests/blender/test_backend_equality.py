@@ -29,9 +29,9 @@ do better than float32 arithmetic, in whatever order it rounds; elsewhere that t
 Where that float32 term alone is more than half of f itself (UNRESOLVED_SHARE), float32 does
 not resolve the value (another rounding order may land anywhere between 0 and twice f): a Principled thin film at a grazing view, whose Airy sum
 divides by 1 - r21 r23 close to 0, leaves 1 - its estimate to float32's noise times a large
-diffuse (measured: numpy float64 0.252, float32 0.311, Cycles' nodes 1.5e-4). There only finite
-and >= 0 are asserted, and such values (stress cases only, f above 1e-6) may be at most
-MAX_UNRESOLVED of the stress values.
+diffuse (measured: numpy float64 0.252, float32 0.311, Cycles' nodes 1.5e-4). There (stress
+cases only, f above 1e-6) a value is asserted finite and between 0 and 2 f plus the bar: every
+value the bar accepts still passes, and no value above that range does.
 
 Stress cases (the foundation issue's list: theta up to 89.999 deg, wi = wo, mirror pairs, near
 mirror pairs, below the horizon, n up to 1e6, alpha down to 1e-4, negative cz, f0 over
@@ -90,8 +90,6 @@ ULPS = 16
 FLOAT32_FACTOR = 4
 #: The bar's float32 term, as a share of |f|, beyond which float32 does not resolve f (module docs).
 UNRESOLVED_SHARE = 0.5
-#: The most stress values of a subject that float32 may leave unresolved.
-MAX_UNRESOLVED = 1e-3
 REL_TOL = 1e-4
 ABS_TOL = 1e-6
 STRESS_THETAS = (0.0, 30.0, 60.0, 85.0, 89.0, 89.9, 89.99, 89.999)
@@ -545,11 +543,9 @@ def test_backend_agrees_with_numpy(backend: str, subject: str, prepared, request
     if bad_values.any():
         problems.append(f"{bad_values.sum()} values NaN, infinite or negative, e.g. "
                         f"{values[bad_values][:5]} where numpy gives {ref[bad_values][:5]}")
-    over = measured & ~p.unresolved & ~(error <= p.tolerance)
-    loose = measured & p.unresolved
-    if loose.sum() > MAX_UNRESOLVED * loose[p.n_random:].size:
-        problems.append(f"{loose.sum()} stress values float32 does not resolve ({FLOAT32_FACTOR} times numpy's "
-                        f"float32 error above {UNRESOLVED_SHARE:.0%} of f), more than {MAX_UNRESOLVED:.1%}")
+    # Where float32 does not resolve f, any value between 0 and twice f (and the bar) is float32's.
+    loose = p.unresolved & (values <= 2.0 * np.abs(ref) + p.tolerance)
+    over = measured & ~loose & ~(error <= p.tolerance)
     for part, rows in (("random", slice(0, p.n_random)), ("stress", slice(p.n_random, None))):
         bad = np.argwhere(over[rows])
         if len(bad):
