@@ -24,7 +24,9 @@ result.
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +35,21 @@ from .expr import TABLES, Expr, topological
 
 #: Elements per block: 32k float64 (256 KiB) per temporary; measured best between 16k and 64k.
 BLOCK = 1 << 15
+#: Elements per block in this thread when not BLOCK (:func:`blocks`).
+_THREAD_BLOCK: ContextVar[int | None] = ContextVar("numpy_eval_block", default=None)
+
+
+@contextmanager
+def blocks(elements: int) -> Iterator[None]:
+    """Programs run in this thread in blocks of ``elements``. Threads evaluating at once want
+    larger blocks than BLOCK: each ufunc call takes the GIL back, and two threads handing it
+    to each other every 32k elements ran a Cook-Torrance lobe barely faster than one thread
+    (bench/README.md)."""
+    token = _THREAD_BLOCK.set(elements)
+    try:
+        yield
+    finally:
+        _THREAD_BLOCK.reset(token)
 
 
 def _select(cond, a, b, out):
@@ -108,9 +125,10 @@ class _Plan:
         probe: Mapping[int, object],
         sliced: Sequence[int],
         out_slots: Sequence[int],
-        block: int,
+        row_elements: int,
     ):
-        self.block = block
+        #: Elements per row (per index of the first axis): a block is BLOCK elements, not rows.
+        self.row_elements = row_elements
         self.n_regs = 0
         reg: dict[int, int] = {}
         varying = {i for i, _, _ in steps}
@@ -156,7 +174,7 @@ class _Plan:
         regs: list = [None] * self.n_regs
         for r, j in self.fixed:
             regs[r] = known[j]
-        block = max(1, min(self.block, rows))
+        block = max(1, min((_THREAD_BLOCK.get() or BLOCK) // self.row_elements, rows))
         buffers = [(r, np.empty((block, *tail), dtype)) for r, dtype, tail in self.buffers]
         for r, buf in buffers:
             regs[r] = buf
@@ -265,6 +283,6 @@ class Program:
             probe = {**{j: known[j] for j in layout.boundary}, **{j: a[:0] for j, a in sliced.items()}}
             for i, op, args in layout.varying_steps:
                 probe[i] = _function(op, False)(*[probe[j] for j in args])
-            block = max(1, BLOCK // max(1, int(np.prod(shape[1:]))))
-            plan = self._plans[key] = _Plan(layout.varying_steps, probe, list(sliced), self._out_slots, block)
+            plan = self._plans[key] = _Plan(layout.varying_steps, probe, list(sliced), self._out_slots,
+                                            max(1, int(np.prod(shape[1:]))))
         return plan

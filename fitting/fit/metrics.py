@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import numpy_eval
 from ..evaluate import Directions
 from ..sources.base import SampleSet
 
@@ -76,14 +77,18 @@ class _DataTerms:
     log_weights: np.ndarray
     #: ln(1 + max(y, 0) cos(theta_i)), (N, C).
     log_data: np.ndarray
+    #: The per-sample weights of l2, cosine_l2 and ngan (before its scale), (3, N).
+    linear_weights: np.ndarray
 
 
 def _data_terms(samples: SampleSet) -> _DataTerms:
     terms = samples.memo.get("metric_terms")
     if terms is None:
         cos_i = np.ascontiguousarray(samples.wi[:, 2])
-        terms = _DataTerms(cos_i, cos_i * cos_i, weighting("ngan", samples), log_residual_weights(samples),
-                           np.log1p(np.maximum(samples.values, 0.0) * cos_i[:, None]))
+        cos2, ngan = cos_i * cos_i, weighting("ngan", samples)
+        terms = _DataTerms(cos_i, cos2, ngan, log_residual_weights(samples),
+                           np.log1p(np.maximum(samples.values, 0.0) * cos_i[:, None]),
+                           np.stack([np.ones(len(samples)), cos2, ngan.weights]))
         samples.memo["metric_terms"] = terms
     return terms
 
@@ -107,11 +112,12 @@ def error(metric: str, samples: SampleSet, model: np.ndarray) -> float:
 
 def _sums(terms: _DataTerms, values: np.ndarray, model: np.ndarray, part: slice) -> np.ndarray:
     """Over the samples in ``part``: the sums behind l2, cosine_l2, ngan (before its scale and
-    root) and log."""
+    root) and log. The squared residuals are summed over channels and weighed by BLAS products
+    (einsum over an inner axis of 3 cost as much as the rest together)."""
     d = values[part] - model
-    per_sample = np.einsum("ij,ij->i", d, d)
-    return np.array([per_sample.sum(), per_sample @ terms.cos2[part], per_sample @ terms.ngan.weights[part],
-                     _log_sum(terms, model, part)])
+    np.multiply(d, d, out=d)
+    per_sample = d @ np.ones(d.shape[1])
+    return np.array([*(terms.linear_weights[:, part] @ per_sample), _log_sum(terms, model, part)])
 
 
 def _finish(terms: _DataTerms, sums: np.ndarray) -> dict[str, float]:
@@ -145,23 +151,32 @@ def relative(errors: dict[str, float], own: dict[str, float]) -> dict[str, float
 #: Threads of :func:`all_errors_of`, and the fewest samples worth splitting between them.
 REPORT_WORKERS = max(1, min(4, os.cpu_count() or 1))
 PARALLEL_MIN_SAMPLES = 200_000
+#: Samples per part of :func:`all_errors_of`: each part's temporaries stay in a core's cache
+#: and reuse freed memory, where whole-table arrays are fresh pages every time (the report on a
+#: MERL table 40-50 % faster; bench/README.md).
+REPORT_BLOCK = 131_072
+#: Elements per block of the numpy programs the report's threads run (``numpy_eval.blocks``).
+REPORT_PROGRAM_BLOCK = 65_536
 
 
 def all_errors_of(samples: SampleSet, evaluate: Callable[[Directions], np.ndarray],
-                  workers: int | None = None) -> dict[str, float]:
+                  workers: int | None = None, block: int = REPORT_BLOCK) -> dict[str, float]:
     """:func:`all_errors` of the model values ``evaluate(directions)`` gives, evaluated and
-    compared part by part in threads (numpy releases the GIL inside its loops): on a whole
-    MERL table the report costs as much as a fit on a subset (timed in bench/README.md)."""
+    compared in parts of ``block`` samples, in threads (numpy releases the GIL inside its loops):
+    on a whole MERL table the report costs as much as a fit on a subset (timed in
+    bench/README.md)."""
     terms = _data_terms(samples)
     if workers is None:
         workers = REPORT_WORKERS if len(samples) >= PARALLEL_MIN_SAMPLES else 1
-    bounds = np.linspace(0, len(samples), workers + 1).round().astype(int)
+    count = max(workers, -(-len(samples) // block))
+    bounds = np.linspace(0, len(samples), count + 1).round().astype(int)
     parts = [slice(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
 
     def work(part: slice) -> np.ndarray:
-        return _sums(terms, samples.values, evaluate(samples.directions.part(part)), part)
+        with numpy_eval.blocks(REPORT_PROGRAM_BLOCK):
+            return _sums(terms, samples.values, evaluate(samples.directions.part(part)), part)
 
-    if len(parts) == 1:
-        return _finish(terms, work(parts[0]))
-    with ThreadPoolExecutor(len(parts)) as pool:
+    if workers == 1 or len(parts) == 1:
+        return _finish(terms, sum(map(work, parts)))
+    with ThreadPoolExecutor(min(workers, len(parts))) as pool:
         return _finish(terms, sum(pool.map(work, parts)))

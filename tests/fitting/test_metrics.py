@@ -78,8 +78,9 @@ def test_all_errors_agrees_with_each_metric_alone():
     assert metrics.all_errors(s, model) == pytest.approx({m: metrics.error(m, s, model) for m in metrics.METRICS})
 
 
+@pytest.mark.parametrize("block", [100, metrics.REPORT_BLOCK])
 @pytest.mark.parametrize("workers", [1, 2, 3])
-def test_errors_in_parts_and_threads_equal_the_whole(workers):
+def test_errors_in_parts_and_threads_equal_the_whole(workers, block):
     # The fit's report evaluates the model part by part in threads; the sums must not depend
     # on the split, and each part must see its own samples (a model that is a function of the
     # directions, so a misplaced part would change the errors).
@@ -91,4 +92,4 @@ def test_errors_in_parts_and_threads_equal_the_whole(workers):
         return np.stack([dirs.env["wi_z"] * dirs.env["wo_z"], dirs.env["wi_x"] ** 2, dirs.env["wo_y"] + 1.0], axis=-1)
 
     whole = metrics.all_errors(s, evaluate(s.directions))
-    assert metrics.all_errors_of(s, evaluate, workers=workers) == pytest.approx(whole, rel=1e-12)
+    assert metrics.all_errors_of(s, evaluate, workers=workers, block=block) == pytest.approx(whole, rel=1e-12)

@@ -94,3 +94,29 @@ def test_numpy_promotion_decides_dtypes():
     assert small.dtype == (xs * np.float64(2.0) + 1.0).dtype
     assert large.dtype == (xs * np.float64(1e300) + 1.0).dtype
     np.testing.assert_array_equal(large, xs * np.float64(1e300) + 1.0)
+
+
+@pytest.mark.parametrize("elements", [1, 3, 7, 64])
+def test_thread_block_size_is_honoured_and_changes_no_value(monkeypatch, elements):
+    # The error report's threads run programs in larger blocks (numpy_eval.blocks): a run must
+    # cut its rows into blocks of that many elements, give the same values, and go back to
+    # BLOCK (7 here) on leaving. The select step is a Python function: it counts the blocks.
+    calls = []
+
+    def counted_select(cond, a, b, out):
+        calls.append(len(out))
+        return numpy_eval._select(cond, a, b, out)
+
+    monkeypatch.setitem(numpy_eval._INTO, "select", counted_select)
+    rng = np.random.default_rng(elements)
+    xs, ys = rng.normal(size=50), rng.normal(size=50)
+    expected = reference(xs, ys)
+    program = Program(GRAPH)
+    with numpy_eval.blocks(elements):
+        f, sel = program({"x": xs, "y": ys})
+    assert calls == [min(elements, 50 - lo) for lo in range(0, 50, elements)]
+    np.testing.assert_array_equal(f, expected[0])
+    np.testing.assert_array_equal(sel, expected[1])
+    calls.clear()
+    program({"x": xs, "y": ys})
+    assert calls == [min(7, 50 - lo) for lo in range(0, 50, 7)]
