@@ -77,18 +77,14 @@ class _DataTerms:
     log_weights: np.ndarray
     #: ln(1 + max(y, 0) cos(theta_i)), (N, C).
     log_data: np.ndarray
-    #: The per-sample weights of l2, cosine_l2 and ngan (before its scale), (3, N).
-    linear_weights: np.ndarray
 
 
 def _data_terms(samples: SampleSet) -> _DataTerms:
     terms = samples.memo.get("metric_terms")
     if terms is None:
         cos_i = np.ascontiguousarray(samples.wi[:, 2])
-        cos2, ngan = cos_i * cos_i, weighting("ngan", samples)
-        terms = _DataTerms(cos_i, cos2, ngan, log_residual_weights(samples),
-                           np.log1p(np.maximum(samples.values, 0.0) * cos_i[:, None]),
-                           np.stack([np.ones(len(samples)), cos2, ngan.weights]))
+        terms = _DataTerms(cos_i, cos_i * cos_i, weighting("ngan", samples), log_residual_weights(samples),
+                           np.log1p(np.maximum(samples.values, 0.0) * cos_i[:, None]))
         samples.memo["metric_terms"] = terms
     return terms
 
@@ -112,12 +108,11 @@ def error(metric: str, samples: SampleSet, model: np.ndarray) -> float:
 
 def _sums(terms: _DataTerms, values: np.ndarray, model: np.ndarray, part: slice) -> np.ndarray:
     """Over the samples in ``part``: the sums behind l2, cosine_l2, ngan (before its scale and
-    root) and log. The squared residuals are summed over channels and weighed by BLAS products
-    (einsum over an inner axis of 3 cost as much as the rest together)."""
+    root) and log."""
     d = values[part] - model
-    np.multiply(d, d, out=d)
-    per_sample = d @ np.ones(d.shape[1])
-    return np.array([*(terms.linear_weights[:, part] @ per_sample), _log_sum(terms, model, part)])
+    per_sample = np.einsum("ij,ij->i", d, d)
+    return np.array([per_sample.sum(), per_sample @ terms.cos2[part], per_sample @ terms.ngan.weights[part],
+                     _log_sum(terms, model, part)])
 
 
 def _finish(terms: _DataTerms, sums: np.ndarray) -> dict[str, float]:
@@ -151,9 +146,9 @@ def relative(errors: dict[str, float], own: dict[str, float]) -> dict[str, float
 #: Threads of :func:`all_errors_of`, and the fewest samples worth splitting between them.
 REPORT_WORKERS = max(1, min(4, os.cpu_count() or 1))
 PARALLEL_MIN_SAMPLES = 200_000
-#: Samples per part of :func:`all_errors_of`: each part's temporaries stay in a core's cache
-#: and reuse freed memory, where whole-table arrays are fresh pages every time (the report on a
-#: MERL table 40-50 % faster; bench/README.md).
+#: Samples per part of :func:`all_errors_of`: each part's temporaries stay in a core's cache,
+#: where whole-table arrays stream through memory (the report on a MERL table about 40 % faster
+#: in two threads; bench/README.md).
 REPORT_BLOCK = 131_072
 #: Elements per block of the numpy programs the report's threads run (``numpy_eval.blocks``).
 REPORT_PROGRAM_BLOCK = 65_536
