@@ -24,9 +24,8 @@ Starting points: every optimiser starts from the model's defaults (the stack ``p
 gives, passed as a ``Stack``, which is the baseline's start); ``lm auto`` is LM from the model
 string, with the automatic start (screening and multi-starts, timed with the fit). The
 ``default`` row is ``fit(source, model, metric=...)`` with every other option left at its
-default (``samples="auto"``: a 20,000-sample subset polished on 100,000, or on all samples
-under l2 and cosine_l2), what the CLI, the API,
-the panel and ``brdf_fit`` do unless told otherwise.
+default (``samples="auto"``: a 20,000-sample subset polished on 100,000), what the CLI, the
+API, the panel and ``brdf_fit`` do unless told otherwise.
 
 Targets (issue 5): Lambert + Lafortune at least 50x faster than the baseline at no higher error
 on all samples (error ratio <= 1 + ``--tolerance`` under the fitted metric) and under 1 s; the
