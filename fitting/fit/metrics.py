@@ -30,6 +30,7 @@ import numpy as np
 from .. import numpy_eval
 from ..evaluate import Directions
 from ..sources.base import SampleSet
+from . import blas
 
 METRICS = ("l2", "cosine_l2", "ngan", "log")
 LINEAR_METRICS = ("l2", "cosine_l2", "ngan")
@@ -173,5 +174,6 @@ def all_errors_of(samples: SampleSet, evaluate: Callable[[Directions], np.ndarra
 
     if workers == 1 or len(parts) == 1:
         return _finish(terms, sum(map(work, parts)))
-    with ThreadPoolExecutor(min(workers, len(parts))) as pool:
+    # BLAS's own threads (its dot products here) would compete with these (fitting.fit.blas).
+    with blas.one_thread(), ThreadPoolExecutor(min(workers, len(parts))) as pool:
         return _finish(terms, sum(pool.map(work, parts)))

@@ -44,7 +44,7 @@ import numpy as np
 from ..sources.base import SampleSet, Source
 from ..stack import Stack
 from ..stackfile import dump
-from . import metrics
+from . import blas, metrics
 from .energy import conserve_energy, refit_under_energy
 from .lm import Cancelled, LMResult
 from .model import Constraints, FitError, StackModel, model_string, parse_model
@@ -240,7 +240,8 @@ def fit(
     notes = []
     start = None
     if n_starts > 1 or automatic:
-        start = choose_start(problem, x0, n_starts, check, seed)
+        with blas.one_thread():  # the start works on a few thousand samples
+            start = choose_start(problem, x0, n_starts, check, seed)
         x0, notes = start.x, [f"start: {start.note}"]
         scales0 = start.scales
     if start is not None and start.cancelled:
@@ -255,9 +256,10 @@ def fit(
         joint = optimizer == "lm-joint" or (optimizer == "baseline" and not problem.linear)
         # Before a polish the subset's optimum need not be reached closely: the polish moves on
         # from wherever it is, on samples that decide the result better (bench/README.md).
-        x, scales, lm = problem.local_fit(x0, max_iterations, report, joint=joint, scales0=scales0,
-                                          finite_differences=optimizer == "baseline",
-                                          ptol=SUBSET_PTOL if polish else 0.0)
+        with blas.for_samples(len(problem)):
+            x, scales, lm = problem.local_fit(x0, max_iterations, report, joint=joint, scales0=scales0,
+                                              finite_differences=optimizer == "baseline",
+                                              ptol=SUBSET_PTOL if polish else 0.0)
 
     if lm.status == "failed" and not np.isfinite(lm.cost):
         raise FitError(f"fit of {source.name!r} failed: {lm.message}")
@@ -266,9 +268,10 @@ def fit(
     stack, energy_note, rescaled = conserve_energy(problem, x, scales, refit=status != "cancelled", check=check)
     if polish and lm.status != "cancelled":
         larger = source.samples(POLISH_SAMPLES, seed)
-        stack, energy_note, rescaled, polished = _polish(Problem(stack_model, larger, metric), everything, stack,
-                                                         energy_note, rescaled, x, scales, optimizer == "lm-joint",
-                                                         report, check)
+        with blas.for_samples(len(larger)):
+            stack, energy_note, rescaled, polished = _polish(Problem(stack_model, larger, metric), everything,
+                                                             stack, energy_note, rescaled, x, scales,
+                                                             optimizer == "lm-joint", report, check)
         polished["samples"] = len(larger)
         notes.append(f"polished on {len(larger)} samples: {polished['message']}")
         status = "cancelled" if polished["stop_reason"] == "cancelled" else status

@@ -81,8 +81,9 @@ PYTHONS = {"linux-x64": {"311", "313"}, "windows-x64": {"311", "313"}, "macos-ar
 #: only (no wheels on PyPI).
 PACKAGES = {"scipy", "nlopt", "openexr", "matplotlib", "contourpy", "kiwisolver", "pillow"}
 EXTRA_PACKAGES = {"linux-x64": {"pyscatmech"}}
-#: Pure-Python wheels (matplotlib's dependencies): one file serves every platform and CPython.
-PURE_PACKAGES = {"cycler", "fonttools", "packaging", "pyparsing", "python_dateutil", "tzdata"}
+#: Pure-Python wheels (matplotlib's dependencies, threadpoolctl): one file serves every platform
+#: and CPython.
+PURE_PACKAGES = {"cycler", "fonttools", "packaging", "pyparsing", "python_dateutil", "tzdata", "threadpoolctl"}
 
 
 def _wheel_fits(platform: str, tag: str) -> bool:
