@@ -7,7 +7,8 @@ saved and kept the second core from the error report's own threads: the default 
 table took 15-25 % less wall time and its whole command a third less CPU with BLAS in one
 thread (bench/README.md). Fits on all of a large table keep BLAS's threads, which pay off
 there. The limit is scoped (threadpoolctl, which finds whichever BLAS the process loaded) and
-undone on leaving, so a host's own use of BLAS (Blender's) is untouched.
+undone on leaving; it is the process's, so while a fit runs in a background thread, the host's
+own BLAS calls (Blender's) run in one thread too.
 """
 
 from __future__ import annotations
