@@ -72,7 +72,7 @@ def half_diff_trig_to_dirs(cos_h, sin_h, cos_d, sin_d, cos_pd, sin_pd, cos_ph=1.
     if np.isscalar(cos_ph) and cos_ph == 1.0 and np.isscalar(sin_ph) and sin_ph == 0.0:
         # The rotation about y, shared by wi = (dx, dy, dz) and wo = (-dx, -dy, dz) and written
         # straight into the results: the same roundings as rotating each (negation is exact),
-        # without the temporaries and the copy into place (a MERL table's sample set 30 ms less).
+        # without the temporaries and the copy into place (a MERL table's sample set about 20 ms less).
         shape = np.broadcast_shapes(dx.shape, np.shape(cos_h), np.shape(sin_h))
         dtype = np.result_type(dx, dz, cos_h, sin_h)
         wi, wo = np.empty((3, *shape), dtype), np.empty((3, *shape), dtype)  # [k, ...]: 0-d views too

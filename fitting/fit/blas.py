@@ -4,8 +4,7 @@ numpy's OpenBLAS splits even small products (a Jacobian of 20,000 samples by ten
 over every core, and its threads spin for a while after each call. On the default path, whose
 start, subset fit and polish all work on at most POLISH_SAMPLES samples, that cost more than it
 saved and kept the second core from the error report's own threads: the default fit of a MERL
-table took 15-25 % less wall time and its whole command a third less CPU with BLAS in one
-thread (bench/README.md). Fits on all of a large table keep BLAS's threads, which pay off
+table took about 30 % less wall time and half the CPU with BLAS in one thread (bench/README.md). Fits on all of a large table keep BLAS's threads, which pay off
 there. The limit is scoped (threadpoolctl, which finds whichever BLAS the process loaded) and
 undone on leaving; it is the process's, so while a fit runs in a background thread, the host's
 own BLAS calls (Blender's) run in one thread too.
@@ -14,7 +13,7 @@ own BLAS calls (Blender's) run in one thread too.
 from __future__ import annotations
 
 from collections.abc import Iterator
-from contextlib import contextmanager, nullcontext
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 
 #: Problems of at most this many samples run with BLAS in one thread.
 ONE_THREAD_MAX_SAMPLES = 100_000
@@ -30,6 +29,6 @@ def one_thread() -> Iterator[None]:
         yield
 
 
-def for_samples(samples: int):
+def for_samples(samples: int) -> AbstractContextManager[None]:
     """A context in which BLAS runs in one thread if a problem of ``samples`` samples is small."""
     return one_thread() if samples <= ONE_THREAD_MAX_SAMPLES else nullcontext()

@@ -148,8 +148,8 @@ def relative(errors: dict[str, float], own: dict[str, float]) -> dict[str, float
 REPORT_WORKERS = max(1, min(4, os.cpu_count() or 1))
 PARALLEL_MIN_SAMPLES = 200_000
 #: Samples per part of :func:`all_errors_of`: each part's temporaries stay in a core's cache,
-#: where whole-table arrays stream through memory (the report on a MERL table about 40 % faster
-#: in two threads; bench/README.md).
+#: where whole-table arrays stream through memory (the report on a MERL table 5-40 % faster in
+#: two threads; bench/README.md).
 REPORT_BLOCK = 131_072
 #: Elements per block of the numpy programs the report's threads run (``numpy_eval.blocks``).
 REPORT_PROGRAM_BLOCK = 65_536
