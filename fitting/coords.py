@@ -69,30 +69,23 @@ def half_diff_trig_to_dirs(cos_h, sin_h, cos_d, sin_d, cos_pd, sin_pd, cos_ph=1.
     takes a third of the time interleaving them does (1.1 M pairs: 6 ms against 22 ms)."""
     dx, dy = sin_d * cos_pd, sin_d * sin_pd
     dx, dy, dz = np.broadcast_arrays(dx, dy, cos_d * np.ones_like(dx))
-    if np.isscalar(cos_ph) and cos_ph == 1.0 and np.isscalar(sin_ph) and sin_ph == 0.0:
-        # The rotation about y, shared by wi = (dx, dy, dz) and wo = (-dx, -dy, dz) and written
-        # straight into the results: the same roundings as rotating each (negation is exact),
-        # without the temporaries and the copy into place (a MERL table's sample set about 20 ms less).
-        shape = np.broadcast_shapes(dx.shape, np.shape(cos_h), np.shape(sin_h))
-        dtype = np.result_type(dx, dz, cos_h, sin_h)
-        wi, wo = np.empty((3, *shape), dtype), np.empty((3, *shape), dtype)  # [k, ...]: 0-d views too
-        a, b = np.multiply(dx, cos_h, out=wo[0, ...]), np.multiply(dz, sin_h, out=wi[2, ...])
-        c, e = np.multiply(dz, cos_h, out=wo[2, ...]), np.multiply(dx, sin_h, out=wi[1, ...])
-        np.add(a, b, out=wi[0, ...])
-        np.subtract(b, a, out=wo[0, ...])  # over a, which is read no more
-        np.subtract(c, e, out=wi[2, ...])  # over b
-        np.add(c, e, out=wo[2, ...])
-        np.copyto(wi[1, ...], dy)  # over e
-        np.negative(dy, out=wo[1, ...])
-        return np.moveaxis(wi, 0, -1), np.moveaxis(wo, 0, -1)
-
-    def from_half_frame(x, y, z):
-        x, y, z = _rotate_y(x, y, z, cos_h, sin_h)
-        if not (np.isscalar(cos_ph) and cos_ph == 1.0 and np.isscalar(sin_ph) and sin_ph == 0.0):
-            x, y, z = _rotate_z(x, y, z, cos_ph, sin_ph)
-        return np.moveaxis(np.stack(np.broadcast_arrays(x, y, z)), 0, -1)
-
-    return from_half_frame(dx, dy, dz), from_half_frame(-dx, -dy, dz)
+    # The rotation about y, shared by wi = (dx, dy, dz) and wo = (-dx, -dy, dz) and written
+    # straight into the results: the same roundings as rotating each (negation is exact),
+    # without the temporaries and the copy into place (a MERL table's sample set about 20 ms less).
+    shape = np.broadcast_shapes(dx.shape, np.shape(cos_h), np.shape(sin_h))
+    dtype = np.result_type(dx, dz, cos_h, sin_h)
+    wi, wo = np.empty((3, *shape), dtype), np.empty((3, *shape), dtype)  # [k, ...]: 0-d views too
+    a, b = np.multiply(dx, cos_h, out=wo[0, ...]), np.multiply(dz, sin_h, out=wi[2, ...])
+    c, e = np.multiply(dz, cos_h, out=wo[2, ...]), np.multiply(dx, sin_h, out=wi[1, ...])
+    np.add(a, b, out=wi[0, ...])
+    np.subtract(b, a, out=wo[0, ...])  # over a, which is read no more
+    np.subtract(c, e, out=wi[2, ...])  # over b
+    np.add(c, e, out=wo[2, ...])
+    np.copyto(wi[1, ...], dy)  # over e
+    np.negative(dy, out=wo[1, ...])
+    if not (np.isscalar(cos_ph) and cos_ph == 1.0 and np.isscalar(sin_ph) and sin_ph == 0.0):
+        wi, wo = (np.stack(np.broadcast_arrays(*_rotate_z(*w, cos_ph, sin_ph))) for w in (wi, wo))
+    return np.moveaxis(wi, 0, -1), np.moveaxis(wo, 0, -1)
 
 
 def _half_vector(wi: np.ndarray, wo: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
