@@ -40,10 +40,22 @@ class Directions:
 
     def part(self, index: slice) -> Directions:
         """The pairs at ``index``, a slice of the first axis (views: no copy)."""
+        return Directions._made({name: v[index] for name, v in self.env.items()}, self.dtype)
+
+    @staticmethod
+    def gathered(wi: np.ndarray, wo: np.ndarray, index: np.ndarray) -> Directions:
+        """The pairs ``wi[index]``, ``wo[index]`` of (N, 3) float64 arrays, gathered component by
+        component (no (N, 3) copies on the way)."""
+        env = {f"{prefix}_{axis}": np.take(v[:, k], index) for prefix, v in (("wi", wi), ("wo", wo))
+               for k, axis in enumerate("xyz")}
+        return Directions._made(env, np.dtype(np.float64))
+
+    @staticmethod
+    def _made(env: dict[str, np.ndarray], dtype: np.dtype) -> Directions:
         out = object.__new__(Directions)
-        out.dtype = self.dtype
-        out.env = {name: v[index] for name, v in self.env.items()}
-        out.shape = next(iter(out.env.values())).shape
+        out.dtype = dtype
+        out.env = env
+        out.shape = next(iter(env.values())).shape
         return out
 
 

@@ -192,6 +192,12 @@ class Stack:
     def isotropic(self) -> bool:
         return all(lobe.lobe_type.isotropic_when(lobe.params) for _, lobe in self.all_lobes())
 
+    @property
+    def mirror_symmetric(self) -> bool:
+        """f(wi, wo) == f(M wo, M wi) for M the mirror y -> -y, as every lobe is reciprocal and
+        mirror symmetric (``LobeType.mirror_symmetric``)."""
+        return all(lobe.lobe_type.reciprocal and lobe.lobe_type.mirror_symmetric for _, lobe in self.all_lobes())
+
     def scaled(self, factors: Sequence[float]) -> Stack:
         """The stack with channel c's scales multiplied by ``factors[c]``."""
         factors = [float(f) for f in factors]

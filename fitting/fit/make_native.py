@@ -209,7 +209,8 @@ def make_native(stack: Stack, version: Sequence[int] = versions.DEFAULT, models:
     tried: list[_Candidate] = []
 
     def add(native_stack: Stack, model: str, result: FitResult | None) -> None:
-        tried.append(_Candidate(native_stack, model, result, metrics.all_errors_of(everything, native_stack.eval)))
+        tried.append(_Candidate(native_stack, model, result, metrics.all_errors_of(
+            everything, native_stack.eval, symmetric=native_stack.mirror_symmetric)))
 
     notes: list[str] = []
     mapped = map_native(stack, version) if models is None else None

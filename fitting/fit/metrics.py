@@ -54,17 +54,25 @@ def weighting(metric: str, samples: SampleSet) -> Weighting:
     if metric == "cosine_l2":
         return Weighting(cos_i * cos_i, 1.0, False)
     if metric == "ngan":
-        keep = (cos_i > math.cos(NGAN_MAX_THETA)) & (samples.wo[:, 2] > math.cos(NGAN_MAX_THETA))
-        w = np.where(keep, samples.weights * cos_i * cos_i, 0.0)
-        total = np.sum(np.where(keep, samples.weights, 0.0)) * samples.channels
-        return Weighting(w, 1.0 / total if total > 0 else 0.0, True)
+        return _ngan(cos_i, samples.wo[:, 2], samples.weights, samples.channels)
     raise ValueError(f"{metric!r} is not a linear metric; linear metrics: {LINEAR_METRICS}")
+
+
+def _ngan(cos_i: np.ndarray, cos_o: np.ndarray, weights: np.ndarray, channels: int) -> Weighting:
+    keep = (cos_i > math.cos(NGAN_MAX_THETA)) & (cos_o > math.cos(NGAN_MAX_THETA))
+    w = np.where(keep, weights * cos_i * cos_i, 0.0)
+    total = np.sum(np.where(keep, weights, 0.0)) * channels
+    return Weighting(w, 1.0 / total if total > 0 else 0.0, True)
 
 
 def log_residual_weights(samples: SampleSet) -> np.ndarray:
     """Weights of the log metric's squared residuals (normalised solid angle)."""
-    total = samples.weights.sum() * samples.channels
-    return samples.weights / total if total > 0 else np.zeros(len(samples))
+    return _log_weights(samples.weights, samples.channels)
+
+
+def _log_weights(weights: np.ndarray, channels: int) -> np.ndarray:
+    total = weights.sum() * channels
+    return weights / total if total > 0 else np.zeros(len(weights))
 
 
 @dataclass(frozen=True)
@@ -80,14 +88,61 @@ class _DataTerms:
     log_data: np.ndarray
 
 
+def _terms(cos_i: np.ndarray, cos_o: np.ndarray, weights: np.ndarray, values: np.ndarray) -> _DataTerms:
+    cos_i = np.ascontiguousarray(cos_i)
+    channels = values.shape[1]
+    # In place: memory touched for the first time is dear (a MERL table's (N, 3) temporaries
+    # are 27 MB each).
+    log_data = np.maximum(values, 0.0)
+    log_data *= cos_i[:, None]
+    np.log1p(log_data, out=log_data)
+    return _DataTerms(cos_i, cos_i * cos_i, _ngan(cos_i, cos_o, weights, channels), _log_weights(weights, channels),
+                      log_data)
+
+
 def _data_terms(samples: SampleSet) -> _DataTerms:
     terms = samples.memo.get("metric_terms")
     if terms is None:
-        cos_i = np.ascontiguousarray(samples.wi[:, 2])
-        terms = _DataTerms(cos_i, cos_i * cos_i, weighting("ngan", samples), log_residual_weights(samples),
-                           np.log1p(np.maximum(samples.values, 0.0) * cos_i[:, None]))
-        samples.memo["metric_terms"] = terms
+        terms = samples.memo["metric_terms"] = _terms(samples.wi[:, 2], samples.wo[:, 2], samples.weights,
+                                                      samples.values)
     return terms
+
+
+@dataclass(frozen=True)
+class _MirrorLayout:
+    """A sample set in the order a report of a mirror-symmetric model reads it (``SampleSet.mirror``:
+    the model has one value at both samples of a pair): first one sample of each pair, then the
+    samples without a partner, which ``directions`` hold, then the pairs' other samples, whose
+    model values are those of the first ``pairs`` of ``directions``. ``values`` and ``terms``
+    hold the data of every sample in that order (a report of a MERL table then evaluates its
+    model at 51 % of the samples; bench/README.md)."""
+
+    directions: Directions
+    pairs: int
+    values: np.ndarray
+    terms: _DataTerms
+
+
+def _mirror_layout(samples: SampleSet) -> _MirrorLayout:
+    layout = samples.memo.get("mirror_layout")
+    if layout is None:
+        mirror = np.asarray(samples.mirror())
+        own = np.arange(len(samples))
+        first = np.flatnonzero(mirror > own)
+        second = mirror[first]
+        alone = np.flatnonzero((mirror < 0) | (mirror == own))
+        if 2 * len(first) + len(alone) != len(samples) or np.any(mirror[second] != first):
+            raise ValueError("SampleSet.mirror must pair samples with each other (mirror[mirror[i]] == i)")
+        evaluated = np.concatenate([first, alone])
+        order = np.concatenate([evaluated, second])
+        # np.take: half the time of fancy indexing here. The set's own Directions are not made:
+        # their 53 MB for a MERL table would be touched only to be copied from.
+        values = np.take(samples.values, order, axis=0)
+        layout = samples.memo["mirror_layout"] = _MirrorLayout(
+            Directions.gathered(samples.wi, samples.wo, evaluated), len(first), values,
+            _terms(np.take(samples.wi[:, 2], order), np.take(samples.wo[:, 2], order),
+                   np.take(samples.weights, order), values))
+    return layout
 
 
 def _log_sum(terms: _DataTerms, model: np.ndarray, part: slice) -> float:
@@ -131,8 +186,10 @@ def data_errors(samples: SampleSet) -> dict[str, float]:
     """Every metric of the zero BRDF f = 0: the data's own size under each metric, which a fit's
     errors are read against (an ngan error of 3 % of the data's own misses 3 % of it)."""
     if "data_errors" not in samples.memo:
-        terms = _data_terms(samples)
-        per_sample = np.einsum("ij,ij->i", samples.values, samples.values)
+        # Sums in any order: the report's reordered terms serve where it made them.
+        layout = samples.memo.get("mirror_layout")
+        terms, values = (_data_terms(samples), samples.values) if layout is None else (layout.terms, layout.values)
+        per_sample = np.einsum("ij,ij->i", values, values)
         log = float(np.einsum("i,ij,ij->", terms.log_weights, terms.log_data, terms.log_data))
         samples.memo["data_errors"] = _finish(terms, np.array(
             [per_sample.sum(), per_sample @ terms.cos2, per_sample @ terms.ngan.weights, log]))
@@ -156,21 +213,34 @@ REPORT_PROGRAM_BLOCK = 65_536
 
 
 def all_errors_of(samples: SampleSet, evaluate: Callable[[Directions], np.ndarray],
-                  workers: int | None = None, block: int = REPORT_BLOCK) -> dict[str, float]:
+                  workers: int | None = None, block: int = REPORT_BLOCK, symmetric: bool = False
+                  ) -> dict[str, float]:
     """:func:`all_errors` of the model values ``evaluate(directions)`` gives, evaluated and
     compared in parts of ``block`` samples, in threads (numpy releases the GIL inside its loops):
     on a whole MERL table the report costs as much as a fit on a subset (timed in
-    bench/README.md)."""
-    terms = _data_terms(samples)
+    bench/README.md). ``symmetric``: the model is reciprocal and mirror symmetric
+    (``Stack.mirror_symmetric``), so on a set that knows its mirror pairs (``SampleSet.mirror``)
+    it is evaluated at one sample of each pair; the sums are the same but for their order."""
+    if symmetric and samples.mirror is not None:
+        layout = _mirror_layout(samples)
+        directions, pairs, values, terms = layout.directions, layout.pairs, layout.values, layout.terms
+    else:
+        directions, pairs, values, terms = samples.directions, 0, samples.values, _data_terms(samples)
+    evaluated = directions.shape[0]
     if workers is None:
         workers = REPORT_WORKERS if len(samples) >= PARALLEL_MIN_SAMPLES else 1
-    count = max(workers, -(-len(samples) // block))
-    bounds = np.linspace(0, len(samples), count + 1).round().astype(int)
+    count = max(workers, -(-evaluated // block))
+    bounds = np.linspace(0, evaluated, count + 1).round().astype(int)
     parts = [slice(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
 
     def work(part: slice) -> np.ndarray:
         with numpy_eval.blocks(REPORT_PROGRAM_BLOCK):
-            return _sums(terms, samples.values, evaluate(samples.directions.part(part)), part)
+            model = evaluate(directions.part(part))
+        sums = _sums(terms, values, model, part)
+        end = min(part.stop, pairs)
+        if end > part.start:  # the other samples of these pairs, stored after the evaluated ones
+            sums += _sums(terms, values, model[:end - part.start], slice(evaluated + part.start, evaluated + end))
+        return sums
 
     if workers == 1 or len(parts) == 1:
         return _finish(terms, sum(map(work, parts)))

@@ -276,7 +276,7 @@ def fit(
         notes.append(f"polished on {len(larger)} samples: {polished['message']}")
         status = "cancelled" if polished["stop_reason"] == "cancelled" else status
     stack = replace(stack, source=source.reference())
-    errors = metrics.all_errors_of(everything, stack.eval)
+    errors = metrics.all_errors_of(everything, stack.eval, symmetric=stack.mirror_symmetric)
     message = "; ".join([lm.message, *notes, *([energy_note] if energy_note else [])])
     iterations = lm.iterations + (polished["iterations"] if polished else 0)
     evaluations = lm.evaluations + (polished["evaluations"] if polished else 0)

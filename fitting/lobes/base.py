@@ -63,6 +63,11 @@ class LobeType:
     #: Whether the lobe is isotropic (invariant under rotation about the normal) for params.
     isotropic_when: Callable[[Mapping[str, float]], bool] = lambda params: True
     reciprocal: bool = True
+    #: f(M a, M b) == f(a, b) for every parameter value, M the mirror y -> -y: true of isotropic
+    #: lobes and of anisotropic ones whose axes are x and y; a parameter that turns the axes
+    #: about the normal breaks it. With ``reciprocal``, f is then the same at (wi, wo) and at
+    #: (M wo, M wi), which the error report uses on tables that hold both (fitting.fit.metrics).
+    mirror_symmetric: bool = True
     #: For lobes whose parameters can trade magnitude with the scale: params -> (canonical
     #: params, factor) with lobe(params) == factor * lobe(canonical params), so that fits
     #: return one representative of each equivalent family.

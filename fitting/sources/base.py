@@ -11,7 +11,8 @@ back to its data. The sources themselves live beside this module: an analytic st
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
@@ -45,6 +46,12 @@ class SampleSet:
     wo: np.ndarray
     values: np.ndarray
     weights: np.ndarray
+    #: Where the set holds each sample's mirror image: ``mirror()[i]`` is the index of the sample
+    #: at (M wo_i, M wi_i), M the mirror y -> -y, and -1 where the set has none (or i where the
+    #: sample is its own). A reciprocal, mirror-symmetric BRDF (``Stack.mirror_symmetric``) has
+    #: the same value at both, so the error report evaluates a model at one sample of each pair.
+    #: A function, called when first needed; None where the set does not know (subsets).
+    mirror: Callable[[], np.ndarray] | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         n = len(self.values)

@@ -46,7 +46,7 @@ import os
 import struct
 import weakref
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, partial
 
 import numpy as np
 
@@ -143,7 +143,8 @@ def detect_positions(table: np.ndarray, valid: np.ndarray) -> PositionsDetection
     table = np.asarray(table).reshape(*shape, -1)
     ok = np.asarray(valid, bool).reshape(shape)
     half = MERL_RES_PHI_D // 2
-    # Corners: k = 1..89 with 179..91 (0 and 90 pair with themselves); centres: k = 0..89 with 179..90.
+    # Corners: k = 1..89 with 179..91 (0 and 90 pair with themselves); centres: k = 0..89 with 179..90
+    # (mirror_phi_d).
     conventions = {"corners": (slice(1, half), slice(MERL_RES_PHI_D - 1, half, -1)),
                    "centres": (slice(0, half), slice(MERL_RES_PHI_D - 1, half - 1, -1))}
     # Sums of r^2, r^4 and counts per convention, and of s^2 and its count, over blocks of theta_h
@@ -314,7 +315,8 @@ class MerlSource(Source):
         theta_h, theta_d, phi_d = merl_axes(self.positions)
         wi, wo = half_diff_trig_to_dirs(np.cos(theta_h)[i], np.sin(theta_h)[i], np.cos(theta_d)[j],
                                         np.sin(theta_d)[j], np.cos(phi_d)[k], np.sin(phi_d)[k])
-        return SampleSet(wi, wo, self._table[index].astype(np.float64), weights[index])
+        return SampleSet(wi, wo, self._table[index].astype(np.float64), weights[index],
+                         mirror=partial(_mirror_samples, index, k.astype(np.int16), self.positions))
 
     def reference(self) -> dict:
         reference = self._file.reference() if self._file else {"kind": "merl", "name": self.name}
@@ -402,6 +404,26 @@ def _periodic_axis(u: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.nd
     lower = np.minimum(np.floor(u), n - 1)
     i0 = lower.astype(np.int64)
     return i0, (i0 + 1) % n, _snapped(u - lower)
+
+
+def mirror_phi_d(positions: str) -> np.ndarray:
+    """Per phi_d entry k, the entry at pi - phi_d (180 - k at corners, 179 - k at centres), or -1
+    where that is not in the table (k = 0 at corners: pi itself)."""
+    k = np.arange(MERL_RES_PHI_D)
+    if positions == "centres":
+        return MERL_RES_PHI_D - 1 - k
+    return np.where(k == 0, -1, MERL_RES_PHI_D - k)
+
+
+def _mirror_samples(index: np.ndarray, k: np.ndarray, positions: str) -> np.ndarray:
+    """``SampleSet.mirror`` of the samples at the table entries ``index`` (their phi_d entries
+    ``k``): the sample at
+    each one's phi_d -> pi - phi_d, -1 where that entry is not a sample. At phi_h = 0 that entry's
+    directions are (M wo, M wi), M the mirror y -> -y (fitting.coords.half_diff_trig_to_dirs)."""
+    sample = np.full(ENTRIES + 1, -1, np.int32)  # the sample at each entry; the last: "none"
+    sample[index] = np.arange(len(index), dtype=np.int32)
+    mirrored = mirror_phi_d(positions)[k]
+    return sample[np.where(mirrored >= 0, index - k + mirrored, ENTRIES)]
 
 
 def _snapped(frac: np.ndarray) -> np.ndarray:

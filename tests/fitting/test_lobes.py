@@ -180,6 +180,43 @@ def test_reciprocity(case):
     np.testing.assert_allclose(fab, fba, rtol=1e-12, atol=0)
 
 
+MIRROR = np.array([1.0, -1.0, 1.0])  # the mirror y -> -y
+MIRROR_SYMMETRIC = [c for c in LOBE_CASES if lobes.LOBES[c[0]].mirror_symmetric]
+
+
+def test_mirror_symmetric_lobes_exist():
+    assert MIRROR_SYMMETRIC and len(MIRROR_SYMMETRIC) < len(LOBE_CASES)
+
+
+@pytest.mark.parametrize("case", MIRROR_SYMMETRIC, ids=case_id)
+def test_mirror_symmetry(case):
+    """f(M a, M b) == f(a, b) for the lobes that declare it, anisotropic parameters included:
+    with reciprocity it lets the error report evaluate a MERL table's model at one entry of
+    each phi_d pair (fitting.fit.metrics)."""
+    lobe_id, options = case
+    lt = lobes.LOBES[lobe_id]
+    rng = np.random.default_rng(17)
+    params = draw_params(lt, rng, N_POINTS)
+    a, b = upper_hemisphere(rng, N_POINTS, 0.01), upper_hemisphere(rng, N_POINTS, 0.01)
+    sampled = lobe_sample(lobe_id, params, a, rng.uniform(size=(N_POINTS, 2)), options)
+    b = np.where((sampled[:, 2:] > 0.01) & (np.arange(N_POINTS)[:, None] % 2 == 0), sampled, b)
+    f = lobe_value(lobe_id, params, Directions(a, b, np.float64), options)
+    mirrored = lobe_value(lobe_id, params, Directions(a * MIRROR, b * MIRROR, np.float64), options)
+    assert np.mean(f > 0) > 0.25
+    np.testing.assert_allclose(mirrored, f, rtol=1e-12, atol=0)
+
+
+def test_a_turned_lobe_is_not_mirror_symmetric():
+    """The flag is not merely cautious where it is off: Blender's Glossy BSDF with its tangent
+    turned by 1/8 turn differs from its mirror image."""
+    lt = lobes.LOBES["blender_glossy"]
+    params = {**lt.defaults(), "roughness": 0.3, "anisotropy": 0.8, "rotation": 0.125}
+    wi, wo = sph(np.array([40.0]), np.array([30.0])), sph(np.array([35.0]), np.array([200.0]))
+    f = lobe_value("blender_glossy", params, Directions(wi, wo, np.float64))
+    mirrored = lobe_value("blender_glossy", params, Directions(wi * MIRROR, wo * MIRROR, np.float64))
+    assert not lt.mirror_symmetric and abs(f[0] - mirrored[0]) > 1e-3 * f[0]
+
+
 # ---------------------------------------------------------------------------------------------
 # Metadata the renderers and the fitter rely on
 

@@ -275,3 +275,40 @@ def test_missing_and_irregular_files(tmp_path):
         merl.load(tmp_path / "folder.binary")
     with pytest.raises(SourceError, match="unknown interpolation 'cubic'"):
         merl.load(tmp_path / "nowhere.binary", interpolation="cubic")
+
+
+# -- mirror pairs -----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("positions", ["corners", "centres"])
+def test_mirror_pairs_are_each_others_mirror_images(positions):
+    """``SampleSet.mirror`` against the samples' own directions: every sample whose mirror image
+    (M wo, M wi), M the mirror y -> -y, is a sample of the set is paired with it, and no other.
+    A few theta_h rows valid, with holes that leave some samples without their partner."""
+    values = np.full((90, 90, 180, 3), -1.0)
+    rng = np.random.default_rng(3)
+    values[20:23] = rng.uniform(0.1, 1.0, (3, 90, 180, 3))
+    values[21, 40:50, 100:110] = -1.0  # partners of phi_d 70..79 (or 69..79) gone
+    values[:, 0] = -1.0  # at theta_d = 0 every phi_d entry has the same directions
+    s = merl.MerlSource(values, positions=positions).samples()
+    partner = s.mirror()
+
+    def keys(wi, wo):
+        return [tuple(k) for k in np.round(np.concatenate([wi, wo], axis=1), 9)]
+
+    where = {k: n for n, k in enumerate(keys(s.wi, s.wo))}
+    mirror = np.array([1.0, -1.0, 1.0])
+    expected = np.array([where.get(k, -1) for k in keys(s.wo * mirror, s.wi * mirror)])
+    np.testing.assert_array_equal(partner, expected)
+    own = np.arange(len(s))
+    paired = partner >= 0
+    assert np.all(partner[partner[paired]] == own[paired])
+    alone = int(np.sum(~paired))
+    assert 0.97 * len(s) < np.sum(paired) < len(s) and alone >= 100
+    # At corners phi_d = 90 degrees is its own mirror image (reciprocity, then M), centres have none.
+    assert np.any(partner == own) == (positions == "corners")
+
+
+def test_subsets_know_no_mirror_pairs(table):
+    s = table.samples()
+    assert s.mirror is not None and table.samples(1000).mirror is None

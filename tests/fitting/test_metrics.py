@@ -7,8 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from fitting.fit import metrics
+from fitting.fit import fit, metrics
+from fitting.sources import merl
 from fitting.sources.base import SampleSet
+from fitting.stack import Lobe, Stack
 from tests.helpers import sph
 
 
@@ -93,3 +95,60 @@ def test_errors_in_parts_and_threads_equal_the_whole(workers, block):
 
     whole = metrics.all_errors(s, evaluate(s.directions))
     assert metrics.all_errors_of(s, evaluate, workers=workers, block=block) == pytest.approx(whole, rel=1e-12)
+
+
+# -- the report on mirror pairs -----------------------------------------------------------------
+
+SYMMETRIC = Stack.linear([Lobe.make("lambert", [0.2, 0.3, 0.1]),
+                          Lobe.make("cook_torrance", [0.5, 0.4, 0.6], alpha_x=0.15, alpha_y=0.3, f0=0.3),
+                          Lobe.make("lafortune", [0.2, 0.2, 0.3], cx=-0.8, cy=-0.6, cz=0.9, n=30.0)])
+
+
+@pytest.fixture(scope="module")
+def noisy_table() -> merl.MerlSource:
+    """A MERL table whose data has no symmetry at all (uniform noise), a corner of it invalid,
+    so that each sample's own data must meet the model value it shares with its partner."""
+    values = np.random.default_rng(5).uniform(0.0, 2.0, (90, 90, 180, 3))
+    values[30:40, 10:20, 150:170] = -1.0
+    return merl.MerlSource(values, positions="centres")
+
+
+@pytest.mark.parametrize("block", [10_000, metrics.REPORT_BLOCK])
+@pytest.mark.parametrize("workers", [1, 2])
+def test_the_report_on_mirror_pairs_equals_the_report_on_every_sample(noisy_table, workers, block):
+    s = noisy_table.samples()
+    assert SYMMETRIC.mirror_symmetric and s.mirror is not None
+    whole = metrics.all_errors(s, SYMMETRIC.eval(s.directions))
+    paired = metrics.all_errors_of(s, SYMMETRIC.eval, workers=workers, block=block, symmetric=True)
+    assert paired == pytest.approx(whole, rel=1e-12)
+    assert metrics.data_errors(s) == pytest.approx(metrics.all_errors(s, np.zeros_like(s.values)), rel=1e-12)
+
+
+def test_the_mirror_report_evaluates_one_sample_of_each_pair(noisy_table):
+    """Not a path that is never taken: a model that is not mirror symmetric (f = wi_x) reported as
+    if it were gets other errors, and the model is evaluated at about half the samples."""
+    s = noisy_table.samples()
+    seen = []
+
+    def evaluate(dirs):
+        seen.append(dirs.shape[0])
+        return np.repeat(dirs.env["wi_x"][:, None] + 1.0, 3, axis=1)
+
+    honest = metrics.all_errors_of(s, evaluate)
+    assert sum(seen) == len(s)
+    seen.clear()
+    fooled = metrics.all_errors_of(s, evaluate, symmetric=True)
+    assert 0.5 * len(s) < sum(seen) < 0.52 * len(s)
+    assert abs(fooled["l2"] / honest["l2"] - 1.0) > 1e-3
+
+
+def test_a_fit_on_a_merl_table_reports_the_errors_of_every_sample(noisy_table):
+    result = fit(noisy_table, "lambert+cook_torrance", max_iterations=3)
+    s = noisy_table.samples()
+    assert result.errors == pytest.approx(metrics.all_errors(s, result.stack.eval(s.directions)), rel=1e-12)
+
+
+def test_only_stacks_of_reciprocal_mirror_symmetric_lobes_are_mirror_symmetric():
+    assert not Stack.linear([Lobe.make("lambert", [0.5]), Lobe.make("blender_glossy", [1.0])]).mirror_symmetric
+    assert not Stack.linear([Lobe.make("blender_diffuse", [1.0]), Lobe.make("blender_sheen", [1.0])]).mirror_symmetric
+    assert Stack.linear([Lobe.make("blender_diffuse", [1.0]), Lobe.make("ward", [1.0])]).mirror_symmetric

@@ -94,4 +94,5 @@ LOBE = LobeType(
     widths=("roughness",),
     isotropic_when=lambda q: abs(q["anisotropy"]) <= 1e-4,
     reciprocal=False,  # Multiscatter GGX's energy compensation reads the view's cosine alone
+    mirror_symmetric=False,  # the Rotation socket turns the tangent
 )

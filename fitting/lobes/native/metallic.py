@@ -130,6 +130,7 @@ F82 = LobeType(
     widths=("roughness",),
     isotropic_when=_isotropic,
     reciprocal=False,  # Multiscatter GGX's energy compensation reads the view's cosine alone
+    mirror_symmetric=False,  # the Rotation socket turns the tangent
 )
 
 CONDUCTOR = LobeType(
@@ -147,4 +148,5 @@ CONDUCTOR = LobeType(
     widths=("roughness",),
     isotropic_when=_isotropic,
     reciprocal=False,
+    mirror_symmetric=False,  # the Rotation socket turns the tangent
 )

@@ -328,4 +328,5 @@ LOBE = LobeType(
     switches=("specular_tint_max_all",),
     isotropic_when=lambda q: q["anisotropic"] == 0.0,
     reciprocal=False,
+    mirror_symmetric=False,  # the Anisotropic Rotation socket turns the tangent
 )
