@@ -21,6 +21,7 @@ from __future__ import annotations
 import itertools
 import math
 import os
+import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -199,6 +200,30 @@ def data_errors(samples: SampleSet) -> dict[str, float]:
 def relative(errors: dict[str, float], own: dict[str, float]) -> dict[str, float]:
     """``errors`` over the data's own (:func:`data_errors`); NaN where the data's own is 0."""
     return {name: value / own[name] if own[name] > 0 else math.nan for name, value in errors.items()}
+
+
+def prepare(samples: SampleSet, symmetric: bool = False) -> threading.Thread:
+    """Starts making what :func:`all_errors_of` (for ``symmetric`` as it will be given) and
+    :func:`data_errors` read of ``samples`` in a thread of its own and returns it: a fit joins
+    it before its report. The fit on a subset runs in one thread (fitting.fit.blas), so on a
+    table's first fit this work takes the other core (the whole command on a MERL table about
+    40 ms, 5 %, faster; bench/README.md). Nothing is lost if it fails: the report makes the same
+    terms again and fails there, in the caller's thread."""
+
+    def work() -> None:
+        try:
+            if symmetric and samples.mirror is not None:
+                _mirror_layout(samples)
+            else:
+                _data_terms(samples)
+                samples.directions  # noqa: B018 (made and kept by the property)
+            data_errors(samples)
+        except Exception:  # noqa: BLE001 (the report meets it again, in the fit's own thread)
+            pass
+
+    thread = threading.Thread(target=work, name="fit report terms", daemon=True)
+    thread.start()
+    return thread
 
 
 #: Threads of :func:`all_errors_of`, and the fewest samples worth splitting between them.

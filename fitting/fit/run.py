@@ -201,6 +201,9 @@ def fit(
     everything = source.samples(None, seed)
     if len(everything) == 0:
         raise FitError(f"source {source.name!r} has no valid samples to fit")
+    # The report's terms are made on the other core while the fit works (metrics.prepare).
+    report_terms = (metrics.prepare(everything, template.mirror_symmetric)
+                    if len(everything) >= metrics.PARALLEL_MIN_SAMPLES else None)
     polish = samples == "auto" and len(everything) > POLISH_SAMPLES
     count = (AUTO_SAMPLES if polish else None) if samples == "auto" else samples
     subset = source.samples(count, seed) if count and count < len(everything) else everything
@@ -276,6 +279,8 @@ def fit(
         notes.append(f"polished on {len(larger)} samples: {polished['message']}")
         status = "cancelled" if polished["stop_reason"] == "cancelled" else status
     stack = replace(stack, source=source.reference())
+    if report_terms is not None:
+        report_terms.join()
     errors = metrics.all_errors_of(everything, stack.eval, symmetric=stack.mirror_symmetric)
     message = "; ".join([lm.message, *notes, *([energy_note] if energy_note else [])])
     iterations = lm.iterations + (polished["iterations"] if polished else 0)

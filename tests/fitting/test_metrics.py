@@ -152,3 +152,27 @@ def test_only_stacks_of_reciprocal_mirror_symmetric_lobes_are_mirror_symmetric()
     assert not Stack.linear([Lobe.make("lambert", [0.5]), Lobe.make("blender_glossy", [1.0])]).mirror_symmetric
     assert not Stack.linear([Lobe.make("blender_diffuse", [1.0]), Lobe.make("blender_sheen", [1.0])]).mirror_symmetric
     assert Stack.linear([Lobe.make("blender_diffuse", [1.0]), Lobe.make("ward", [1.0])]).mirror_symmetric
+
+
+@pytest.mark.parametrize("symmetric", [True, False])
+def test_prepare_makes_what_the_report_reads_in_a_thread(noisy_table, symmetric):
+    table = merl.MerlSource(noisy_table.values(), positions="centres")  # a sample set of its own
+    s = table.samples()
+    thread = metrics.prepare(s, symmetric)
+    thread.join()
+    assert not thread.is_alive() and "data_errors" in s.memo
+    assert ("mirror_layout" in s.memo) == symmetric and ("metric_terms" in s.memo) == (not symmetric)
+    assert metrics.data_errors(s) == pytest.approx(metrics.all_errors(s, np.zeros_like(s.values)), rel=1e-12)
+
+
+def test_prepare_leaves_a_failure_to_the_report():
+    rng = np.random.default_rng(8)
+    wi, wo = (sph(rng.uniform(0, 85, 500), rng.uniform(0, 360, 500)) for _ in range(2))
+
+    def broken():
+        raise RuntimeError("mirror pairs unknown")
+
+    s = SampleSet(wi, wo, rng.uniform(0, 2, (500, 3)), rng.uniform(0.1, 1, 500), mirror=broken)
+    metrics.prepare(s, True).join()  # no exception escapes the thread
+    with pytest.raises(RuntimeError, match="mirror pairs unknown"):
+        metrics.all_errors_of(s, lambda dirs: np.ones(dirs.shape + (3,)), symmetric=True)
