@@ -408,7 +408,8 @@ def _periodic_axis(u: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.nd
 
 def mirror_phi_d(positions: str) -> np.ndarray:
     """Per phi_d entry k, the entry at pi - phi_d (180 - k at corners, 179 - k at centres), or -1
-    where that is not in the table (k = 0 at corners: pi itself)."""
+    where that is not in the table: k = 0 at corners, whose pi - phi_d is pi, the entry itself
+    for the data (phi_d and phi_d + pi are one entry) but the swapped directions (wo, wi)."""
     k = np.arange(MERL_RES_PHI_D)
     if positions == "centres":
         return MERL_RES_PHI_D - 1 - k
@@ -417,9 +418,9 @@ def mirror_phi_d(positions: str) -> np.ndarray:
 
 def _mirror_samples(index: np.ndarray, k: np.ndarray, positions: str) -> np.ndarray:
     """``SampleSet.mirror`` of the samples at the table entries ``index`` (their phi_d entries
-    ``k``): the sample at
-    each one's phi_d -> pi - phi_d, -1 where that entry is not a sample. At phi_h = 0 that entry's
-    directions are (M wo, M wi), M the mirror y -> -y (fitting.coords.half_diff_trig_to_dirs)."""
+    ``k``): the sample at each one's phi_d -> pi - phi_d, -1 where that entry is not a sample.
+    At phi_h = 0 that entry's directions are (M wo, M wi), M the mirror y -> -y
+    (fitting.coords.half_diff_trig_to_dirs)."""
     sample = np.full(ENTRIES + 1, -1, np.int32)  # the sample at each entry; the last: "none"
     sample[index] = np.arange(len(index), dtype=np.int32)
     mirrored = mirror_phi_d(positions)[k]
