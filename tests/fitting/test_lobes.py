@@ -165,15 +165,21 @@ def test_reciprocal_lobes_exist():
     assert RECIPROCAL, "no lobe declares reciprocity: the test below would check nothing"
 
 
+def symmetry_points(lobe_id, options, seed):
+    """N_POINTS (params, a, b) for a symmetry check: parameters drawn in their ranges, a uniform
+    over z >= 0.01, b uniform for half of the points and drawn from the lobe's own sampler for
+    the other half, so sharp lobes are seen where they are not negligible."""
+    rng = np.random.default_rng(seed)
+    params = draw_params(lobes.LOBES[lobe_id], rng, N_POINTS)
+    a, b = upper_hemisphere(rng, N_POINTS, 0.01), upper_hemisphere(rng, N_POINTS, 0.01)
+    sampled = lobe_sample(lobe_id, params, a, rng.uniform(size=(N_POINTS, 2)), options)
+    return params, a, np.where((sampled[:, 2:] > 0.01) & (np.arange(N_POINTS)[:, None] % 2 == 0), sampled, b)
+
+
 @pytest.mark.parametrize("case", RECIPROCAL, ids=case_id)
 def test_reciprocity(case):
     lobe_id, options = case
-    lt = lobes.LOBES[lobe_id]
-    rng = np.random.default_rng(7)
-    params = draw_params(lt, rng, N_POINTS)
-    a, b = upper_hemisphere(rng, N_POINTS, 0.01), upper_hemisphere(rng, N_POINTS, 0.01)
-    sampled = lobe_sample(lobe_id, params, a, rng.uniform(size=(N_POINTS, 2)), options)
-    b = np.where((sampled[:, 2:] > 0.01) & (np.arange(N_POINTS)[:, None] % 2 == 0), sampled, b)
+    params, a, b = symmetry_points(lobe_id, options, 7)
     fab = lobe_value(lobe_id, params, Directions(a, b, np.float64), options)
     fba = lobe_value(lobe_id, params, Directions(b, a, np.float64), options)
     assert np.mean(fab > 0) > 0.25
@@ -194,12 +200,7 @@ def test_mirror_symmetry(case):
     with reciprocity it lets the error report evaluate a MERL table's model at one entry of
     each phi_d pair (fitting.fit.metrics)."""
     lobe_id, options = case
-    lt = lobes.LOBES[lobe_id]
-    rng = np.random.default_rng(17)
-    params = draw_params(lt, rng, N_POINTS)
-    a, b = upper_hemisphere(rng, N_POINTS, 0.01), upper_hemisphere(rng, N_POINTS, 0.01)
-    sampled = lobe_sample(lobe_id, params, a, rng.uniform(size=(N_POINTS, 2)), options)
-    b = np.where((sampled[:, 2:] > 0.01) & (np.arange(N_POINTS)[:, None] % 2 == 0), sampled, b)
+    params, a, b = symmetry_points(lobe_id, options, 17)
     f = lobe_value(lobe_id, params, Directions(a, b, np.float64), options)
     mirrored = lobe_value(lobe_id, params, Directions(a * MIRROR, b * MIRROR, np.float64), options)
     assert np.mean(f > 0) > 0.25
