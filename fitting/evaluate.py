@@ -8,6 +8,7 @@ traces and schedules it once.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from functools import cache
 
 import numpy as np
@@ -89,6 +90,78 @@ def value_program(type_id: str, options: tuple[tuple[str, str], ...], derivative
     return Program(outputs)
 
 
+@dataclass(frozen=True)
+class _Split:
+    """A value program cut where its direction-only part meets the parameters: ``front``
+    computes, from the directions alone, the ``names``d values ``back`` reads in their place.
+    Lobes are mostly geometry (half vectors, cosines, hemisphere tests): of Cook-Torrance's
+    72 operations per sample 37 depend on the directions only, of Ashikhmin-Shirley's 49, 38."""
+
+    front: Program | None
+    names: frozenset[str]
+    back: Program
+    full: Program
+
+
+def _invariant_name(node: expr.Expr) -> str:
+    # Nodes are hash-consed and never freed (expr._node), so a serial names one node for the
+    # life of the process, and programs that share a node share its stored values.
+    return f"_dir{node.serial}"
+
+
+@cache
+def split_program(type_id: str, options: tuple[tuple[str, str], ...], derivatives: bool) -> _Split:
+    """:func:`value_program` split for directions evaluated many times (:func:`keep_invariants`)."""
+    full = value_program(type_id, options, derivatives)
+    params = set(lobes.get(type_id).param_names)
+    order = expr.topological(full.outputs)
+    # Per node: (depends on a parameter, depends on a direction component).
+    depends: dict[int, tuple[bool, bool]] = {}
+    for n in order:
+        if n.op == "var":
+            depends[id(n)] = (n.value in params, n.value not in params)
+        else:
+            args = [depends[id(a)] for a in n.args]
+            depends[id(n)] = (any(a[0] for a in args), any(a[1] for a in args))
+    front = {id(a): a for n in order if depends[id(n)][0] for a in n.args
+             if depends[id(a)] == (False, True) and a.op != "var"}
+    if not front:
+        return _Split(None, frozenset(), full, full)
+    nodes = list(front.values())
+    back = expr.substitute(full.outputs, {id(n): expr.var(_invariant_name(n)) for n in nodes})
+    return _Split(Program(nodes), frozenset(map(_invariant_name, nodes)), Program(back), full)
+
+
+def keep_invariants(dirs: Directions, type_id: str, options: Mapping[str, str] | None = None,
+                    derivatives: tuple[bool, ...] = (False, True)) -> None:
+    """Stores in ``dirs`` what the lobe's programs (values, and values with derivatives, as
+    ``derivatives`` asks) compute from the directions alone, so that every later evaluation
+    there (:func:`lobe_value`, :func:`lobe_value_and_grad`, of any parameters; on ``dirs.part``
+    too) runs only the operations that involve the parameters. For directions a fit or a
+    report evaluates many times: the values stored take about 8 bytes per sample for each,
+    up to 20 for a lobe with derivatives. The results are the same to the bit."""
+    lt = lobes.get(type_id)
+    key = options_key(lt, options)
+    for d in derivatives:
+        split = split_program(type_id, key, d)
+        if split.front is None or split.names <= dirs.env.keys():
+            continue
+        values = split.front(dirs.env)
+        # One assignment per complete array: a reader in another thread sees a name only with
+        # its values, and uses the stored names only once all of its program's are there.
+        for node, v in zip(split.front.outputs, values):
+            stored = np.asarray(v).view()
+            stored.flags.writeable = False  # shared by every later evaluation
+            dirs.env.setdefault(_invariant_name(node), stored)
+
+
+def _program(type_id: str, key: tuple[tuple[str, str], ...], derivatives: bool, dirs: Directions) -> Program:
+    """The program to run at ``dirs``: the split one's second part where ``dirs`` holds its first
+    part's values (:func:`keep_invariants`), else the whole."""
+    split = split_program(type_id, key, derivatives)
+    return split.back if split.front is not None and split.names <= dirs.env.keys() else split.full
+
+
 @cache
 def sample_program(type_id: str, options: tuple[tuple[str, str], ...]) -> Program:
     """Outputs: wo.x, wo.y, wo.z from inputs wi, u1, u2 and the parameters."""
@@ -127,7 +200,7 @@ def lobe_value(
 ) -> np.ndarray:
     """f(wi, wo) of one lobe with unit scale, shape ``dirs.shape``."""
     lt = lobes.get(type_id)
-    program = value_program(type_id, options_key(lt, options), False)
+    program = _program(type_id, options_key(lt, options), False, dirs)
     (f,) = program({**dirs.env, **_param_env(lt, params, dirs.dtype)})
     return _shaped(f, dirs)
 
@@ -140,7 +213,7 @@ def lobe_value_and_grad(
 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """f and the exact df/dp for every parameter (symbolic derivatives, not differences)."""
     lt = lobes.get(type_id)
-    program = value_program(type_id, options_key(lt, options), True)
+    program = _program(type_id, options_key(lt, options), True, dirs)
     f, *grads = program({**dirs.env, **_param_env(lt, params, dirs.dtype)})
     return _shaped(f, dirs), {n: _shaped(g, dirs) for n, g in zip(lt.param_names, grads)}
 

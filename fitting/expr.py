@@ -531,6 +531,21 @@ def topological(outputs: Iterable[Expr]) -> list[Expr]:
     return order
 
 
+def substitute(outputs: Sequence[Expr], replacements: dict[int, Expr]) -> list[Expr]:
+    """``outputs`` with the nodes whose ids ``replacements`` holds replaced by its values and
+    every other operation kept as it is: nothing is folded, so the new graph computes the same
+    operations on the same values wherever the replacements equal what they replace."""
+    rebuilt: dict[int, Expr] = {}
+    for n in topological(outputs):
+        if id(n) in replacements:
+            rebuilt[id(n)] = replacements[id(n)]
+        elif n.args:
+            rebuilt[id(n)] = _node(n.op, tuple(rebuilt[id(a)] for a in n.args), n.value)
+        else:
+            rebuilt[id(n)] = n
+    return [rebuilt[id(n)] for n in outputs]
+
+
 def variables(outputs: Sequence[Expr]) -> list[str]:
     """Names of the inputs the outputs depend on, in first-use order."""
     return [n.value for n in topological(outputs) if n.op == "var"]

@@ -22,15 +22,16 @@ import itertools
 import math
 import os
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
 from .. import numpy_eval
-from ..evaluate import Directions
+from ..evaluate import Directions, keep_invariants
 from ..sources.base import SampleSet
+from ..stack import Lobe
 from . import blas
 
 METRICS = ("l2", "cosine_l2", "ngan", "log")
@@ -202,22 +203,28 @@ def relative(errors: dict[str, float], own: dict[str, float]) -> dict[str, float
     return {name: value / own[name] if own[name] > 0 else math.nan for name, value in errors.items()}
 
 
-def prepare(samples: SampleSet, symmetric: bool = False) -> threading.Thread:
+def prepare(samples: SampleSet, symmetric: bool = False, lobes: Iterable[Lobe] = ()) -> threading.Thread:
     """Starts making what :func:`all_errors_of` (for ``symmetric`` as it will be given) and
     :func:`data_errors` read of ``samples`` in a thread of its own and returns it: a fit joins
     it before its report. The fit on a subset runs in one thread (fitting.fit.blas), so on a
     table's first fit this work takes the other core (the whole command on a MERL table about
-    40 ms, 5 %, faster; bench/README.md). Nothing is lost if it fails: the report makes the same
-    terms again and fails there, in the caller's thread."""
+    40 ms, 5 %, faster; bench/README.md). For ``lobes``, the lobes of the model to be reported,
+    it also stores what their values take from the directions alone
+    (:func:`fitting.evaluate.keep_invariants`), so the report computes only the rest. Nothing is
+    lost if it fails: the report makes the same terms again and fails there, in the caller's
+    thread."""
+    kinds = {(lobe.type, lobe.options_key): lobe for lobe in lobes}
 
     def work() -> None:
         try:
             if symmetric and samples.mirror is not None:
-                _mirror_layout(samples)
+                directions = _mirror_layout(samples).directions
             else:
                 _data_terms(samples)
-                samples.directions  # noqa: B018 (made and kept by the property)
+                directions = samples.directions
             data_errors(samples)
+            for lobe in kinds.values():
+                keep_invariants(directions, lobe.type, lobe.options, (False,))
         except Exception:  # noqa: BLE001 (the report meets it again, in the fit's own thread)
             pass
 

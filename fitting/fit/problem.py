@@ -15,6 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..evaluate import keep_invariants
 from ..sources.base import SampleSet
 from ..sources.sampling import spread_index
 from . import metrics
@@ -133,6 +134,10 @@ class Problem:
             samples, sqrt_w = _weighted(samples, metric)
         self.samples, self.sqrt_w = samples, sqrt_w
         self.dirs = samples.directions  # shared with the error report when it is the same set
+        # A fit evaluates its lobes here at every step: what they compute from the directions
+        # alone is computed once (Cook-Torrance's values in 55 % of the time; bench/README.md).
+        for lobe in {(lobe.type, lobe.options_key): lobe for lobe in model.lobes}.values():
+            keep_invariants(self.dirs, lobe.type, lobe.options)
         self.cos_i = samples.wi[:, 2]
         self.mask = model.scale_mask()
         self.scale_index = np.flatnonzero(self.mask.ravel())

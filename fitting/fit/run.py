@@ -201,12 +201,18 @@ def fit(
     everything = source.samples(None, seed)
     if len(everything) == 0:
         raise FitError(f"source {source.name!r} has no valid samples to fit")
-    # The report's terms are made on the other core while the fit works (metrics.prepare).
-    report_terms = (metrics.prepare(everything, template.mirror_symmetric)
-                    if len(everything) >= metrics.PARALLEL_MIN_SAMPLES else None)
     polish = samples == "auto" and len(everything) > POLISH_SAMPLES
     count = (AUTO_SAMPLES if polish else None) if samples == "auto" else samples
-    subset = source.samples(count, seed) if count and count < len(everything) else everything
+    whole = not (count and count < len(everything))
+    # The report's terms are made on the other core while the fit works (metrics.prepare), and
+    # with them what its lobes take of the directions alone, unless the fit itself works on the
+    # same directions (then its Problem stores them).
+    report_terms = None
+    if len(everything) >= metrics.PARALLEL_MIN_SAMPLES:
+        symmetric = template.mirror_symmetric and everything.mirror is not None
+        report_terms = metrics.prepare(everything, template.mirror_symmetric,
+                                       [lobe for _, lobe in template.all_lobes()] if symmetric or not whole else ())
+    subset = everything if whole else source.samples(count, seed)
     stack_model = StackModel(template, isotropic=source.isotropic, constraints=constraints)
     problem = Problem(stack_model, subset, metric)
     if len(problem) == 0:

@@ -269,3 +269,18 @@ def test_stack_graph_drops_zero_scales():
     live = stack_graph(Stack.linear([lam, ct.with_scale([0.0, 0.0])]), "variables")
     assert E.count_ops(live.channels) > E.count_ops(with_ct.channels)
     assert set(live.inputs) >= {"l1_scale0", "l1_scale1", "l1_alpha_x"}
+
+
+def test_substitute_replaces_nodes_and_folds_nothing():
+    x, y = E.var("x"), E.var("y")
+    xy = x * y
+    out = [xy + E.exp(xy), y * 2.0]
+    new = E.substitute(out, {id(y): E.const(1.0), id(xy): E.var("q")})
+    # x * 1 would fold to x if rebuilt by the operators; here the product is gone because it
+    # was replaced, and y * 2 keeps its multiplication by the constant 1.
+    assert E.count_ops(new) == E.count_ops(out) - 1
+    assert E.variables(new) == ["q"]
+    a, b = Program(new)({"q": np.array([0.5, 2.0])})
+    np.testing.assert_array_equal(a, np.array([0.5, 2.0]) + np.exp([0.5, 2.0]))
+    assert float(b) == 2.0
+    assert E.substitute(out, {}) == out  # hash-consed: the same nodes

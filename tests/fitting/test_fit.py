@@ -13,8 +13,10 @@ import numpy as np
 import pytest
 from scipy.optimize import nnls
 
-from fitting import albedo, stackfile
+from fitting import albedo, evaluate, stackfile
 from fitting.fit import FitError, append_history, fit, metrics, model_string, parse_model
+from fitting.fit.model import StackModel
+from fitting.fit.problem import Problem
 from fitting.sources.base import SampleSet, Source
 from fitting.sources.sampling import half_diff_samples
 from fitting.sources.stack_source import StackSource
@@ -275,6 +277,17 @@ def test_subset_fit_reports_errors_on_all_samples():
     assert result.samples_used < 3000 < result.samples_total
     expected = metrics.all_errors(everything, result.stack.eval(everything.wi, everything.wo))
     assert result.errors == pytest.approx(expected)
+
+
+def test_a_problem_keeps_what_its_lobes_take_of_its_directions_alone():
+    """Every step of a fit evaluates its lobes at the same directions: their direction-only
+    part is stored there once (fitting.evaluate.keep_invariants), for values and derivatives."""
+    model = StackModel(parse_model("lambert+cook_torrance+ashikhmin_shirley", 3), isotropic=True)
+    problem = Problem(model, StackSource(with_diffuse(SPECULAR["ward"]), sampling=GRID).samples(2000), "ngan")
+    for lobe in model.lobes:
+        for derivatives in (False, True):
+            names = evaluate.split_program(lobe.type, lobe.options_key, derivatives).names
+            assert names <= problem.dirs.env.keys() and (names or lobe.type == "lambert")
 
 
 # -- noise ------------------------------------------------------------------------------------

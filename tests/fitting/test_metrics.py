@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from fitting import evaluate
 from fitting.fit import fit, metrics
 from fitting.sources import merl
 from fitting.sources.base import SampleSet
@@ -158,11 +159,21 @@ def test_only_stacks_of_reciprocal_mirror_symmetric_lobes_are_mirror_symmetric()
 def test_prepare_makes_what_the_report_reads_in_a_thread(noisy_table, symmetric):
     table = merl.MerlSource(noisy_table.values(), positions="centres")  # a sample set of its own
     s = table.samples()
-    thread = metrics.prepare(s, symmetric)
+    lobes = [lobe for _, lobe in SYMMETRIC.all_lobes()]
+    thread = metrics.prepare(s, symmetric, lobes)
     thread.join()
     assert not thread.is_alive() and "data_errors" in s.memo
     assert ("mirror_layout" in s.memo) == symmetric and ("metric_terms" in s.memo) == (not symmetric)
     assert metrics.data_errors(s) == pytest.approx(metrics.all_errors(s, np.zeros_like(s.values)), rel=1e-12)
+    # What the lobes' values take of the report's directions alone is stored there, and the
+    # report that reads it gives the errors of a fresh evaluation.
+    directions = s.memo["mirror_layout"].directions if symmetric else s.directions
+    for lobe in lobes:
+        names = evaluate.split_program(lobe.type, lobe.options_key, False).names
+        assert names <= directions.env.keys() and (names or lobe.type == "lambert")
+    fresh = merl.MerlSource(noisy_table.values(), positions="centres").samples()
+    assert (metrics.all_errors_of(s, SYMMETRIC.eval, symmetric=symmetric)
+            == metrics.all_errors_of(fresh, SYMMETRIC.eval, symmetric=symmetric))
 
 
 def test_prepare_leaves_a_failure_to_the_report():
