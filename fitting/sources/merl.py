@@ -142,11 +142,7 @@ def detect_positions(table: np.ndarray, valid: np.ndarray) -> PositionsDetection
     shape = (MERL_RES_THETA_H, MERL_RES_THETA_D, MERL_RES_PHI_D)
     table = np.asarray(table).reshape(*shape, -1)
     ok = np.asarray(valid, bool).reshape(shape)
-    half = MERL_RES_PHI_D // 2
-    # Corners: k = 1..89 with 179..91 (0 and 90 pair with themselves); centres: k = 0..89 with 179..90
-    # (mirror_phi_d).
-    conventions = {"corners": (slice(1, half), slice(MERL_RES_PHI_D - 1, half, -1)),
-                   "centres": (slice(0, half), slice(MERL_RES_PHI_D - 1, half - 1, -1))}
+    conventions = {name: _mirror_runs(name) for name in ("corners", "centres")}
     # Sums of r^2, r^4 and counts per convention, and of s^2 and its count, over blocks of theta_h
     # rows: the temporaries stay small beside the table.
     sums = {name: np.zeros(3) for name in conventions}
@@ -414,6 +410,20 @@ def mirror_phi_d(positions: str) -> np.ndarray:
     if positions == "centres":
         return MERL_RES_PHI_D - 1 - k
     return np.where(k == 0, -1, MERL_RES_PHI_D - k)
+
+
+def _mirror_runs(positions: str) -> tuple[slice, slice]:
+    """The pairs of :func:`mirror_phi_d` as two slices of phi_d entries, the lower entries k of
+    the pairs ascending and their partners descending (views, where index arrays would copy a
+    table's rows): corners k = 1..89 with 179..91 (0 and 90 have no other partner), centres
+    k = 0..89 with 179..90."""
+    partner = mirror_phi_d(positions)
+    lower = np.flatnonzero(partner > np.arange(MERL_RES_PHI_D))
+    upper = partner[lower]
+    if not (np.all(np.diff(lower) == 1) and np.all(np.diff(upper) == -1)):
+        raise AssertionError(f"the {positions} pairs of phi_d entries are not two runs")
+    return (slice(int(lower[0]), int(lower[-1]) + 1),
+            slice(int(upper[0]), int(upper[-1]) - 1 if upper[-1] > 0 else None, -1))
 
 
 def _mirror_samples(index: np.ndarray, k: np.ndarray, positions: str) -> np.ndarray:

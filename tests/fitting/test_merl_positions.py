@@ -64,6 +64,18 @@ def test_the_data_tells_where_its_entries_sit(tables, written, noise):
     assert source.reference()["positions"] == written and source.reference()["positions_from"] == "data"
 
 
+@pytest.mark.parametrize("positions", ["corners", "centres"])
+def test_detection_pairs_the_entries_the_mirror_map_pairs(positions):
+    """detect_positions reads the phi_d pairs as two runs of entries; they are every pair of
+    merl.mirror_phi_d, 180 - k at corners and 179 - k at centres, and no other."""
+    lower, upper = merl._mirror_runs(positions)
+    k = np.arange(merl.MERL_RES_PHI_D)
+    runs = set(zip(k[lower].tolist(), k[upper].tolist()))
+    partner = merl.mirror_phi_d(positions)
+    assert runs == {(int(a), int(b)) for a, b in zip(k, partner) if b > a}
+    assert runs == {(a, (180 if positions == "corners" else 179) - a) for a in range(1 if positions == "corners" else 0, 90)}
+
+
 def test_a_table_without_the_symmetry_is_undecided():
     # f grows with phi_d: no mirror symmetry under either convention.
     _, _, phi_d = _entry_angles("corners")
