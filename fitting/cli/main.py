@@ -72,10 +72,15 @@ def _lobe_record(lt: lobes.LobeType) -> dict:
         "options": {name: {"values": list(values), "default": values[0]} for name, values in lt.options.items()},
         "isotropic": _isotropy(lt),
         "reciprocal": lt.reciprocal,
+        "mirror_symmetric": lt.mirror_symmetric,
         "energy": lt.energy,
         "albedo_bound": lt.albedo_bound,
         "reference": lt.reference,
     }
+
+
+def _yes(flag: bool) -> str:
+    return "yes" if flag else "no"
 
 
 def _num(x: float) -> str:
@@ -104,7 +109,8 @@ def lobes_text() -> str:
         else:
             out.append("  no parameters")
         out += [f"  option {text}" for text in _options_text(lt)]
-        out.append(f"  isotropic: {_isotropy_text(lt)}; reciprocal: {'yes' if lt.reciprocal else 'no'}")
+        out.append(f"  isotropic: {_isotropy_text(lt)}; reciprocal: {_yes(lt.reciprocal)}; "
+                   f"mirror symmetric: {_yes(lt.mirror_symmetric)}")
         out.append(f"  energy: {lt.energy}")
         out.append(f"  reference: {lt.reference}")
         out.append("")
@@ -125,7 +131,8 @@ def lobes_markdown() -> str:
         out.append("")
         out += [f"- Option `{name}`: " + ", ".join(f"`{v}`" for v in values) + f" (default `{values[0]}`)."
                 for name, values in lt.options.items()]
-        out.append(f"- Isotropic: {_isotropy_text(lt)}. Reciprocal: {'yes' if lt.reciprocal else 'no'}.")
+        out.append(f"- Isotropic: {_isotropy_text(lt)}. Reciprocal: {_yes(lt.reciprocal)}. "
+                   f"Mirror symmetric: {_yes(lt.mirror_symmetric)}.")
         out.append(f"- Energy: {lt.energy}")
         out.append(f"- Reference: {lt.reference}")
         out.append("")

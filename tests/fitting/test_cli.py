@@ -132,6 +132,10 @@ def test_lobes_lists_every_lobe(runs, capsys):
     assert by_id["lambert"]["isotropic"] == "always" and by_id["ward"]["isotropic"] == "depends"
     assert all(r["reciprocal"] is True for r in records if r["id"] not in NOT_RECIPROCAL)
     assert all(by_id[i]["reciprocal"] is False for i in NOT_RECIPROCAL)
+    # Blender's closures with a rotation socket turn the lobe about the normal.
+    assert [r["id"] for r in records if not r["mirror_symmetric"]] == [
+        "blender_glossy", "blender_metallic_f82", "blender_metallic_conductor", "blender_principled"]
+    assert "lafortune: Lafortune" in text and "reciprocal: yes; mirror symmetric: yes" in text
 
 
 def test_eval_every_lobe_in_one_process(runs):
