@@ -43,13 +43,15 @@ def energy_directions(isotropic: bool, extra: tuple[tuple[float, float], ...] = 
 
 
 def albedo_upper_bounds(model: StackModel, x: np.ndarray, scales: np.ndarray, wi: np.ndarray,
-                         proven: bool = True) -> np.ndarray:
+                         proven: bool = True, known: dict | None = None) -> np.ndarray:
     """(M, K): for every column an upper bound of its lobe's albedo at ``wi``: the lobe's proven
     bound where it has one (``proven``), else the albedo by quadrature on the search grid (each
-    distinct lobe once, never above a proven bound); columns with zero scales are left 0."""
+    distinct lobe once, never above a proven bound); columns with zero scales are left 0.
+    ``known``: the quadratures at these ``wi`` so far, by lobe and parameters, kept by a caller
+    that asks more than once."""
     params = model.params(x)
     table = np.zeros((len(wi), model.n_columns))
-    known: dict = {}
+    known = {} if known is None else known
     for k, lobe in enumerate(model.lobes):
         if not np.any(scales[k] > 0):
             continue
@@ -69,8 +71,10 @@ def passes_screen(model: StackModel, x: np.ndarray, scales: np.ndarray, isotropi
     bounds on the search grid stay _SCREEN_MARGIN below 1. Proven bounds first (free); where
     they are too loose (Lafortune's pi is reached only by n = 0 and c = +-1) the quadrature."""
     wi = energy_directions(isotropic)
+    known: dict = {}  # a lobe without a proven bound is integrated once, not once per pass
     for proven in (True, False):
-        if np.max(albedo_upper_bounds(model, x, scales, wi, proven) @ scales, initial=0.0) <= 1.0 - _SCREEN_MARGIN:
+        if np.max(albedo_upper_bounds(model, x, scales, wi, proven, known) @ scales,
+                  initial=0.0) <= 1.0 - _SCREEN_MARGIN:
             return True
     return False
 

@@ -358,6 +358,23 @@ def test_energy_screen_uses_the_quadrature_where_a_proven_bound_is_loose(lafortu
     assert (albedo.max_albedo(stack).overall <= 1.0) is conserving
 
 
+def test_energy_screen_integrates_each_lobe_once(monkeypatch):
+    """A lobe without a proven bound (Ashikhmin-Shirley) is integrated in the screen's first
+    pass; the second, which integrates the others (Lafortune's bound is too loose), reuses it:
+    one quadrature per lobe."""
+    from fitting.fit import energy
+    from fitting.fit.model import StackModel
+
+    stack = Stack.linear([L("lambert", (0.3,)), L("lafortune", (0.3,), cx=-1.0, cy=-1.0, cz=1.0, n=40.0),
+                          L("ashikhmin_shirley", (0.2,), nu=300.0, nv=300.0, rs=0.2)])
+    model = StackModel(stack, isotropic=True)
+    calls = []
+    real = albedo.lobe_albedo
+    monkeypatch.setattr(albedo, "lobe_albedo", lambda type_id, *a, **k: calls.append(type_id) or real(type_id, *a, **k))
+    assert energy.passes_screen(model, model.encode(stack), model.scales_matrix(stack), True)
+    assert sorted(calls) == ["ashikhmin_shirley", "lafortune", "lambert"]
+
+
 # -- control ----------------------------------------------------------------------------------
 
 
