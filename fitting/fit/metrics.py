@@ -147,12 +147,18 @@ def _mirror_layout(samples: SampleSet) -> _MirrorLayout:
     return layout
 
 
-def _log_sum(terms: _DataTerms, model: np.ndarray, part: slice) -> float:
+def _log_squares(terms: _DataTerms, model: np.ndarray, part: slice) -> np.ndarray:
+    """(N, C) the log metric's squared residuals over the samples in ``part``, unweighted."""
     d = np.maximum(model, 0.0)
     d *= terms.cos_i[part, None]
     np.log1p(d, out=d)
-    np.subtract(terms.log_data[part], d, out=d)
-    return float(np.einsum("i,ij,ij->", terms.log_weights[part], d, d))
+    d -= terms.log_data[part]
+    d *= d
+    return d
+
+
+def _log_sum(terms: _DataTerms, model: np.ndarray, part: slice) -> float:
+    return float(np.sum(terms.log_weights[part] @ _log_squares(terms, model, part)))
 
 
 def error(metric: str, samples: SampleSet, model: np.ndarray) -> float:
@@ -167,10 +173,13 @@ def error(metric: str, samples: SampleSet, model: np.ndarray) -> float:
 def _sums(terms: _DataTerms, values: np.ndarray, model: np.ndarray, part: slice) -> np.ndarray:
     """Over the samples in ``part``: the sums behind l2, cosine_l2, ngan (before its scale and
     root) and log."""
+    # Squares in place and BLAS products over the channels: einsum's three-wide inner loops
+    # cost more (bench/README.md).
     d = values[part] - model
-    per_sample = np.einsum("ij,ij->i", d, d)
+    d *= d
+    per_sample = d @ np.ones(d.shape[1])
     return np.array([per_sample.sum(), per_sample @ terms.cos2[part], per_sample @ terms.ngan.weights[part],
-                     _log_sum(terms, model, part)])
+                     terms.log_weights[part] @ (_log_squares(terms, model, part) @ np.ones(d.shape[1]))])
 
 
 def _finish(terms: _DataTerms, sums: np.ndarray) -> dict[str, float]:
@@ -261,7 +270,9 @@ def all_errors_of(samples: SampleSet, evaluate: Callable[[Directions], np.ndarra
     evaluated = directions.shape[0]
     if workers is None:
         workers = REPORT_WORKERS if len(samples) >= PARALLEL_MIN_SAMPLES else 1
-    count = max(workers, -(-evaluated // block))
+    # As many parts for each thread: 5 parts on 2 threads left one thread a part alone at the
+    # end (the report on a MERL table 36-42 ms against 34-37 ms in 4 or 6; bench/README.md).
+    count = workers * -(-max(1, -(-evaluated // block)) // workers)
     bounds = np.linspace(0, evaluated, count + 1).round().astype(int)
     parts = [slice(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
 
