@@ -123,8 +123,10 @@ def split_program(type_id: str, options: tuple[tuple[str, str], ...], derivative
         else:
             args = [depends[id(a)] for a in n.args]
             depends[id(n)] = (any(a[0] for a in args), any(a[1] for a in args))
-    front = {id(a): a for n in order if depends[id(n)][0] for a in n.args
-             if depends[id(a)] == (False, True) and a.op != "var"}
+    # The direction-only nodes that parameter-dependent nodes read, and outputs that are
+    # direction-only themselves (Lambert's whole value: its hemisphere test).
+    cut = [a for n in order if depends[id(n)][0] for a in n.args] + list(full.outputs)
+    front = {id(a): a for a in cut if depends[id(a)] == (False, True) and a.op != "var"}
     if not front:
         return _Split(None, frozenset(), full, full)
     nodes = list(front.values())

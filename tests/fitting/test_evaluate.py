@@ -89,8 +89,12 @@ def test_lobes_that_share_nodes_share_stored_values_and_keeping_twice_adds_nothi
         "ward", evaluate.options_key(lobes.get("ward"), None), False).names)
 
 
-def test_a_lobe_without_parameters_stores_nothing():
+def test_a_lobe_without_parameters_stores_its_value():
     wi, wo, _ = points(("lambert", {}))
     dirs = Directions(wi, wo, np.float64)
+    before = lobe_value("lambert", {}, dirs)
     keep_invariants(dirs, "lambert")
-    assert stored(dirs) == []
+    (name,) = stored(dirs)  # the value itself (its hemisphere test): nothing is left to compute
+    split = evaluate.split_program("lambert", (), False)
+    assert split.back.n_ops == 0 and split.names == {name}
+    np.testing.assert_array_equal(lobe_value("lambert", {}, dirs), before)

@@ -287,7 +287,7 @@ def test_a_problem_keeps_what_its_lobes_take_of_its_directions_alone():
     for lobe in model.lobes:
         for derivatives in (False, True):
             names = evaluate.split_program(lobe.type, lobe.options_key, derivatives).names
-            assert names <= problem.dirs.env.keys() and (names or lobe.type == "lambert")
+            assert names <= problem.dirs.env.keys() and names
 
 
 # -- noise ------------------------------------------------------------------------------------

@@ -170,7 +170,7 @@ def test_prepare_makes_what_the_report_reads_in_a_thread(noisy_table, symmetric)
     directions = s.memo["mirror_layout"].directions if symmetric else s.directions
     for lobe in lobes:
         names = evaluate.split_program(lobe.type, lobe.options_key, False).names
-        assert names <= directions.env.keys() and (names or lobe.type == "lambert")
+        assert names <= directions.env.keys() and names
     fresh = merl.MerlSource(noisy_table.values(), positions="centres").samples()
     assert (metrics.all_errors_of(s, SYMMETRIC.eval, symmetric=symmetric)
             == metrics.all_errors_of(fresh, SYMMETRIC.eval, symmetric=symmetric))
