@@ -140,8 +140,9 @@ def keep_invariants(dirs: Directions, type_id: str, options: Mapping[str, str] |
     ``derivatives`` asks) compute from the directions alone, so that every later evaluation
     there (:func:`lobe_value`, :func:`lobe_value_and_grad`, of any parameters; on ``dirs.part``
     too) runs only the operations that involve the parameters. For directions a fit or a
-    report evaluates many times: the values stored take about 8 bytes per sample for each,
-    up to 20 for a lobe with derivatives. The results are the same to the bit."""
+    report evaluates many times: each value stored takes 8 bytes per sample (Cook-Torrance
+    stores 9, Ashikhmin-Shirley 11, with derivatives). The results are the same to the bit,
+    and a lobe already kept (or one sharing every value with a lobe kept) costs nothing."""
     lt = lobes.get(type_id)
     key = options_key(lt, options)
     for d in derivatives:

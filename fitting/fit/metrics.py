@@ -222,7 +222,7 @@ def prepare(samples: SampleSet, symmetric: bool = False, lobes: Iterable[Lobe] =
     (:func:`fitting.evaluate.keep_invariants`), so the report computes only the rest. Nothing is
     lost if it fails: the report makes the same terms again and fails there, in the caller's
     thread."""
-    kinds = {(lobe.type, lobe.options_key): lobe for lobe in lobes}
+    lobes = list(lobes)
 
     def work() -> None:
         try:
@@ -232,7 +232,7 @@ def prepare(samples: SampleSet, symmetric: bool = False, lobes: Iterable[Lobe] =
                 _data_terms(samples)
                 directions = samples.directions
             data_errors(samples)
-            for lobe in kinds.values():
+            for lobe in lobes:
                 keep_invariants(directions, lobe.type, lobe.options, (False,))
         except Exception:  # noqa: BLE001 (the report meets it again, in the fit's own thread)
             pass

@@ -136,7 +136,7 @@ class Problem:
         self.dirs = samples.directions  # shared with the error report when it is the same set
         # A fit evaluates its lobes here at every step: what they compute from the directions
         # alone is computed once (Cook-Torrance's values in 55 % of the time; bench/README.md).
-        for lobe in {(lobe.type, lobe.options_key): lobe for lobe in model.lobes}.values():
+        for lobe in model.lobes:
             keep_invariants(self.dirs, lobe.type, lobe.options)
         self.cos_i = samples.wi[:, 2]
         self.mask = model.scale_mask()
