@@ -162,7 +162,7 @@ def _program(type_id: str, key: tuple[tuple[str, str], ...], derivatives: bool, 
     """The program to run at ``dirs``: the split one's second part where ``dirs`` holds its first
     part's values (:func:`keep_invariants`), else the whole."""
     split = split_program(type_id, key, derivatives)
-    return split.back if split.front is not None and split.names <= dirs.env.keys() else split.full
+    return split.back if split.names <= dirs.env.keys() else split.full  # back is full without a front
 
 
 @cache

@@ -147,6 +147,13 @@ def _mirror_layout(samples: SampleSet) -> _MirrorLayout:
     return layout
 
 
+def reads_pairs(samples: SampleSet, symmetric: bool) -> bool:
+    """Whether :func:`all_errors_of` with ``symmetric`` evaluates its model at one sample of each
+    mirror pair of ``samples`` (in directions of its own, :func:`_mirror_layout`) rather than at
+    ``samples.directions``."""
+    return symmetric and samples.mirror is not None
+
+
 def _log_squares(terms: _DataTerms, model: np.ndarray, part: slice) -> np.ndarray:
     """(N, C) the log metric's squared residuals over the samples in ``part``, unweighted."""
     d = np.maximum(model, 0.0)
@@ -226,7 +233,7 @@ def prepare(samples: SampleSet, symmetric: bool = False, lobes: Iterable[Lobe] =
 
     def work() -> None:
         try:
-            if symmetric and samples.mirror is not None:
+            if reads_pairs(samples, symmetric):
                 directions = _mirror_layout(samples).directions
             else:
                 _data_terms(samples)
@@ -262,7 +269,7 @@ def all_errors_of(samples: SampleSet, evaluate: Callable[[Directions], np.ndarra
     bench/README.md). ``symmetric``: the model is reciprocal and mirror symmetric
     (``Stack.mirror_symmetric``), so on a set that knows its mirror pairs (``SampleSet.mirror``)
     it is evaluated at one sample of each pair; the sums are the same but for their order."""
-    if symmetric and samples.mirror is not None:
+    if reads_pairs(samples, symmetric):
         layout = _mirror_layout(samples)
         directions, pairs, values, terms = layout.directions, layout.pairs, layout.values, layout.terms
     else:

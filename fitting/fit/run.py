@@ -209,9 +209,9 @@ def fit(
     # same directions (then its Problem stores them).
     report_terms = None
     if len(everything) >= metrics.PARALLEL_MIN_SAMPLES:
-        symmetric = template.mirror_symmetric and everything.mirror is not None
+        own = metrics.reads_pairs(everything, template.mirror_symmetric) or not whole  # not the fit's
         report_terms = metrics.prepare(everything, template.mirror_symmetric,
-                                       [lobe for _, lobe in template.all_lobes()] if symmetric or not whole else ())
+                                       [lobe for _, lobe in template.all_lobes()] if own else ())
     subset = everything if whole else source.samples(count, seed)
     stack_model = StackModel(template, isotropic=source.isotropic, constraints=constraints)
     problem = Problem(stack_model, subset, metric)
